@@ -1,0 +1,1 @@
+//! farc_controller
