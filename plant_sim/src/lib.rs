@@ -1,1 +1,16 @@
-//! plant_sim
+//! Simulated planar space manipulator of the FARC paper ("Fuzzy adaptive robust control
+//! for space robot considering the effect of the gravity"), as a pure library: no
+//! middleware, no clock, no I/O.
+//!
+//! - [`params`]: the arm's physical parameters (Table 1), validated, from TOML.
+//! - [`model`]: exact kinematics and dynamics of the fixed-base (Eq. 1) and
+//!   free-floating (Eq. 5) models.
+//! - [`plant`]: state, mode switch (ground <-> space) and the RK4 integrator.
+
+pub mod model;
+pub mod params;
+pub mod plant;
+
+pub use model::{ArmModel, BASE_DOF, Workspace};
+pub use params::{ArmParams, BaseParams, LinkParams, ParamsError};
+pub use plant::{Mode, Plant, PlantError, PlantState};
