@@ -1,1 +1,71 @@
-//! farc_controller
+//! Fuzzy adaptive robust control (FARC) of the paper "Fuzzy adaptive robust control for
+//! space robot considering the effect of the gravity", as a pure library: no middleware,
+//! no clock, no I/O, no allocation per step. Model-free: nothing here knows the plant.
+//!
+//! - [`fuzzy`]: the fuzzy basis of Eqs. (9)–(11).
+//! - [`law`]: the FARC law, Eqs. (12)–(34), with Table 2 defaults.
+//! - [`pd`]: the paper's PD baseline with a gravity term.
+//! - [`trajectory`]: reference generators (the Table 2 circle via inverse kinematics, ...).
+//! - [`Controller`]: either law behind one `step`.
+
+// Index loops mirror the papers' index notation (r_i, tau_cj, theta_w_ij).
+#![allow(clippy::needless_range_loop)]
+
+pub mod error;
+pub mod fuzzy;
+pub mod law;
+pub mod pd;
+pub mod trajectory;
+
+pub use error::{ConfigError, StepError};
+pub use fuzzy::{FuzzyBasis, FuzzyConfig, GaussianSet};
+pub use law::{AdaptiveState, FarcLaw, FarcParams, FarcTerms, Robustness};
+pub use pd::{GravityModel, PdController, PdParams};
+pub use trajectory::{Circle, Elbow, RefSample, Trajectory, TrajectoryConfig};
+
+/// Either controller behind one interface.
+#[derive(Debug, Clone)]
+pub enum Controller {
+    Farc(Box<FarcLaw>),
+    Pd(Box<PdController>),
+}
+
+impl Controller {
+    pub fn n(&self) -> usize {
+        match self {
+            Controller::Farc(l) => l.n(),
+            Controller::Pd(p) => p.n(),
+        }
+    }
+
+    /// Short name: `farc` or `pd`.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Controller::Farc(_) => "farc",
+            Controller::Pd(_) => "pd",
+        }
+    }
+
+    /// One control period; writes the torque to apply into `tau` [N m]. On error `tau` is
+    /// untouched and the caller decides the safe output.
+    pub fn step(
+        &mut self,
+        q: &[f64],
+        qd: &[f64],
+        reference: &RefSample,
+        dt: f64,
+        tau: &mut [f64],
+    ) -> Result<(), StepError> {
+        match self {
+            Controller::Farc(law) => {
+                let t = law.step(q, qd, reference, dt)?;
+                tau.copy_from_slice(t.tau.as_slice());
+            }
+            Controller::Pd(pd) => {
+                let t = pd.step(q, qd, reference)?;
+                tau.copy_from_slice(&t.tau);
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,679 @@
+//! The fuzzy adaptive robust control law (paper Section 4.1, Eqs. 12–34, Table 2).
+//!
+//! Tracking errors (Eqs. 12–14), with the paper's `q_d` written `q_ref`:
+//! `e = q_ref - q`, `r = ed + Lambda e`, `qdd_r = qdd_ref + Lambda ed`.
+//!
+//! Fuzzy estimates (Eqs. 15–16): `u_hat_i = xi_u(x)^T theta_u_i`,
+//! `w_hat_ij = xi_w(x)^T theta_w_ij`, `x = [q, qd]`.
+//!
+//! Control (Eqs. 25–28), with `A = eps I + W_hat W_hat^T` and
+//! `v = -U_hat + qdd_r + alpha r + beta W_hat r`:
+//! - `tau_c = W_hat^T A^-1 v` (26), `tau_0 = eps A^-1 v` (28);
+//! - `tau_r = r s / (||r||^2 + delta)` with `s = |r|^T (eps_u_hat + eps_w_hat |tau_c| + eps_tau_hat |tau_0|)` (27);
+//! - `tau = tau_c + tau_r` (25), then clamped to the torque limit if one is set.
+//!
+//! Adaptation (Eqs. 29–34), integrated by explicit Euler with the loop's `dt` after the
+//! torque is computed:
+//! - `theta_u_i' = -lambda_u xi_u r_i` (29);
+//! - `theta_w_ij' = -lambda_w xi_w r_i (tau_c_j - beta r_j)` (30);
+//! - `eps_u_hat' = eta0 |r|` (31), `eps_w_hat' = eta0 |r| |tau_c|^T` (32),
+//!   `eps_tau_hat' = eta0 |r|^T |tau_0|` (33);
+//! - `delta' = -lambda0 s / (||r||^2 + delta)` (34).
+//!
+//! Signs and indices as decided in `docs/paper-notes.md`. [`Robustness`] holds the
+//! deliberate departures from the printed law (all off in [`Robustness::as_printed`]).
+
+use nalgebra::{DMatrix, DVector, linalg::Cholesky};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{ConfigError, StepError, check_input};
+use crate::fuzzy::{FuzzyBasis, FuzzyConfig};
+use crate::trajectory::RefSample;
+
+/// Modifications of the printed law. [`Robustness::as_printed`] turns all of them off.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Robustness {
+    /// Lower bound on `delta` (projection of Eq. 34). 0 = as printed: `delta` may reach 0
+    /// and then cross it. Range `[0, delta(0)]`.
+    pub delta_min: f64,
+    /// Upper bound on each robust-gain estimate `eps_u_hat`, `eps_w_hat`, `eps_tau_hat`
+    /// (projection of Eqs. 31–33; as printed they only ever grow). `inf` = as printed.
+    pub eps_hat_max: f64,
+    /// Leakage (sigma-modification) rate on `theta_u`, `theta_w` [1/s]:
+    /// `theta' = (law) - sigma theta`. 0 = as printed.
+    pub theta_leakage: f64,
+    /// Bound on the Euclidean norm of each `theta_u_i` and `theta_w_ij` (projection onto a
+    /// ball). `inf` = as printed.
+    pub theta_max: f64,
+    /// Stop adapting `theta` while the torque is saturated (conditional integration,
+    /// an anti-windup). `false` = as printed (the paper has no limit).
+    pub freeze_when_saturated: bool,
+}
+
+impl Robustness {
+    /// The law exactly as printed.
+    pub fn as_printed() -> Self {
+        Robustness {
+            delta_min: 0.0,
+            eps_hat_max: f64::INFINITY,
+            theta_leakage: 0.0,
+            theta_max: f64::INFINITY,
+            freeze_when_saturated: false,
+        }
+    }
+
+    /// The default variant; see `docs/paper-notes.md` for the measurements behind it.
+    pub fn robust() -> Self {
+        Robustness {
+            delta_min: 1e-3,
+            eps_hat_max: 10.0,
+            theta_leakage: 0.0,
+            theta_max: 1e3,
+            freeze_when_saturated: true,
+        }
+    }
+
+    fn validate(&self, delta0: f64) -> Result<(), ConfigError> {
+        let r = |name: &str, ok: bool, reason: &str| {
+            if ok {
+                Ok(())
+            } else {
+                Err(ConfigError::invalid(name.to_string(), reason.to_string()))
+            }
+        };
+        r(
+            "delta_min",
+            self.delta_min >= 0.0 && self.delta_min <= delta0,
+            "must be in [0, delta0]",
+        )?;
+        r(
+            "eps_hat_max",
+            self.eps_hat_max > 0.0,
+            "must be > 0 (inf for no bound)",
+        )?;
+        r(
+            "theta_leakage",
+            self.theta_leakage >= 0.0 && self.theta_leakage.is_finite(),
+            "must be finite and >= 0",
+        )?;
+        r(
+            "theta_max",
+            self.theta_max > 0.0,
+            "must be > 0 (inf for no bound)",
+        )
+    }
+}
+
+impl Default for Robustness {
+    fn default() -> Self {
+        Self::robust()
+    }
+}
+
+/// Parameters of the FARC law. Defaults: Table 2 of the paper plus [`Robustness::robust`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FarcParams {
+    /// `alpha`, diagonal, > 0 [1/s]. Table 2: diag(500, 500).
+    pub alpha: Vec<f64>,
+    /// `beta`, > 0. Table 2: 500.
+    pub beta: f64,
+    /// `Lambda`, diagonal, > 0 [1/s]. Table 2: diag(50, 50).
+    pub lambda: Vec<f64>,
+    /// Adaptation rate of `theta_u`, > 0. Table 2: 5.
+    pub lambda_u: f64,
+    /// Adaptation rate of `theta_w`, > 0. Table 2: 5.
+    pub lambda_w: f64,
+    /// Regularization `eps` of Eqs. 26 and 28, > 0. Table 2: 0.001.
+    pub epsilon: f64,
+    /// Adaptation rate of the robust-gain estimates, >= 0. Table 2: 0.001.
+    pub eta0: f64,
+    /// Adaptation rate of `delta`, >= 0. Table 2: 0.001.
+    pub lambda0: f64,
+    /// `delta(0)`, > 0. Table 2: 1.
+    pub delta0: f64,
+    /// Fuzzy system for `U_hat`. Table 2: 3 sets on each of `[q, qd]`.
+    pub fuzzy_u: FuzzyConfig,
+    /// Fuzzy system for `W_hat`. Table 2: the same as `fuzzy_u`.
+    pub fuzzy_w: FuzzyConfig,
+    /// Per-joint torque limit [N m], > 0; `inf` = no limit (the paper's setting).
+    pub torque_limit: Vec<f64>,
+    /// Departures from the printed law.
+    pub robustness: Robustness,
+}
+
+impl FarcParams {
+    /// Table 2 for an `n`-joint arm, with the default robustness.
+    pub fn paper(n: usize) -> Self {
+        FarcParams {
+            alpha: vec![500.0; n],
+            beta: 500.0,
+            lambda: vec![50.0; n],
+            lambda_u: 5.0,
+            lambda_w: 5.0,
+            epsilon: 0.001,
+            eta0: 0.001,
+            lambda0: 0.001,
+            delta0: 1.0,
+            fuzzy_u: FuzzyConfig::paper(n),
+            fuzzy_w: FuzzyConfig::paper(n),
+            torque_limit: vec![f64::INFINITY; n],
+            robustness: Robustness::default(),
+        }
+    }
+
+    /// Table 2 with the law exactly as printed.
+    pub fn paper_as_printed(n: usize) -> Self {
+        FarcParams {
+            robustness: Robustness::as_printed(),
+            ..Self::paper(n)
+        }
+    }
+
+    pub fn n(&self) -> usize {
+        self.alpha.len()
+    }
+
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let n = self.n();
+        if n == 0 {
+            return Err(ConfigError::invalid("alpha", "needs one value per joint"));
+        }
+        let pos = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError::invalid(
+                    name.to_string(),
+                    format!("must be finite and > 0, got {v}"),
+                ))
+            }
+        };
+        let nonneg = |name: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError::invalid(
+                    name.to_string(),
+                    format!("must be finite and >= 0, got {v}"),
+                ))
+            }
+        };
+        for (name, v) in [
+            ("alpha", &self.alpha),
+            ("lambda", &self.lambda),
+            ("torque_limit", &self.torque_limit),
+        ] {
+            if v.len() != n {
+                return Err(ConfigError::invalid(
+                    name,
+                    format!("needs {n} values, got {}", v.len()),
+                ));
+            }
+        }
+        for &a in &self.alpha {
+            pos("alpha", a)?;
+        }
+        for &l in &self.lambda {
+            pos("lambda", l)?;
+        }
+        for &l in &self.torque_limit {
+            if l.is_nan() || l <= 0.0 {
+                return Err(ConfigError::invalid(
+                    "torque_limit",
+                    format!("must be > 0 (inf = none), got {l}"),
+                ));
+            }
+        }
+        pos("beta", self.beta)?;
+        pos("lambda_u", self.lambda_u)?;
+        pos("lambda_w", self.lambda_w)?;
+        pos("epsilon", self.epsilon)?;
+        nonneg("eta0", self.eta0)?;
+        nonneg("lambda0", self.lambda0)?;
+        pos("delta0", self.delta0)?;
+        self.fuzzy_u.validate(2 * n)?;
+        self.fuzzy_w.validate(2 * n)?;
+        self.robustness.validate(self.delta0)
+    }
+}
+
+/// Everything one step computed, for diagnostics. Vectors have length `n`.
+#[derive(Debug, Clone)]
+pub struct FarcTerms {
+    /// Torque to apply (after the limit) [N m].
+    pub tau: DVector<f64>,
+    /// `tau_c`, Eq. (26).
+    pub tau_c: DVector<f64>,
+    /// `tau_r`, Eq. (27).
+    pub tau_r: DVector<f64>,
+    /// `tau_0`, Eq. (28) (not applied; it enters the robust gain).
+    pub tau_0: DVector<f64>,
+    /// `e = q_ref - q` [rad].
+    pub e: DVector<f64>,
+    /// `ed = qd_ref - qd` [rad/s].
+    pub ed: DVector<f64>,
+    /// `r = ed + Lambda e` [rad/s].
+    pub r: DVector<f64>,
+    /// `U_hat(x)` [rad/s^2].
+    pub u_hat: DVector<f64>,
+    /// `W_hat(x)` (n x n).
+    pub w_hat: DMatrix<f64>,
+    /// Robust gain `s` of Eq. (27).
+    pub s: f64,
+    /// `delta` used in this step.
+    pub delta: f64,
+    /// `eps_tau_hat` used in this step.
+    pub eps_tau_hat: f64,
+    /// Whether any joint hit its torque limit.
+    pub saturated: bool,
+}
+
+/// Adaptive state: the estimates the law integrates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AdaptiveState {
+    /// `theta_u` (n x m_u), row `i` = `theta_u_i`.
+    pub theta_u: DMatrix<f64>,
+    /// `theta_w` (n^2 x m_w), row `i n + j` = `theta_w_ij`.
+    pub theta_w: DMatrix<f64>,
+    /// `eps_u_hat'` (n).
+    pub eps_u: DVector<f64>,
+    /// `eps_w_hat'` (n x n).
+    pub eps_w: DMatrix<f64>,
+    /// `eps_tau_hat`.
+    pub eps_tau: f64,
+    /// `delta`.
+    pub delta: f64,
+}
+
+impl AdaptiveState {
+    /// Largest absolute value among all estimates (a boundedness measure).
+    pub fn max_abs(&self) -> f64 {
+        self.theta_u
+            .iter()
+            .chain(self.theta_w.iter())
+            .chain(self.eps_u.iter())
+            .chain(self.eps_w.iter())
+            .fold(self.eps_tau.abs(), |m, v| m.max(v.abs()))
+    }
+}
+
+/// The FARC law with its adaptive state and preallocated buffers. [`FarcLaw::step`]
+/// allocates nothing.
+#[derive(Debug, Clone)]
+pub struct FarcLaw {
+    params: FarcParams,
+    basis_u: FuzzyBasis,
+    basis_w: FuzzyBasis,
+    /// Whether both approximators use the same basis (computed once per step).
+    shared_basis: bool,
+    state: AdaptiveState,
+    terms: FarcTerms,
+    x: Vec<f64>,
+    qdd_r: DVector<f64>,
+    v: DVector<f64>,
+    y: DVector<f64>,
+    a: DMatrix<f64>,
+}
+
+impl FarcLaw {
+    pub fn new(params: FarcParams) -> Result<Self, ConfigError> {
+        params.validate()?;
+        let n = params.n();
+        let basis_u = FuzzyBasis::new(params.fuzzy_u.clone());
+        let basis_w = FuzzyBasis::new(params.fuzzy_w.clone());
+        let (mu, mw) = (basis_u.rules(), basis_w.rules());
+        let zv = || DVector::zeros(n);
+        let mut law = FarcLaw {
+            shared_basis: params.fuzzy_u == params.fuzzy_w,
+            basis_u,
+            basis_w,
+            state: AdaptiveState {
+                theta_u: DMatrix::zeros(n, mu),
+                theta_w: DMatrix::zeros(n * n, mw),
+                eps_u: zv(),
+                eps_w: DMatrix::zeros(n, n),
+                eps_tau: 0.0,
+                delta: params.delta0,
+            },
+            terms: FarcTerms {
+                tau: zv(),
+                tau_c: zv(),
+                tau_r: zv(),
+                tau_0: zv(),
+                e: zv(),
+                ed: zv(),
+                r: zv(),
+                u_hat: zv(),
+                w_hat: DMatrix::zeros(n, n),
+                s: 0.0,
+                delta: params.delta0,
+                eps_tau_hat: 0.0,
+                saturated: false,
+            },
+            x: vec![0.0; 2 * n],
+            qdd_r: zv(),
+            v: zv(),
+            y: zv(),
+            a: DMatrix::zeros(n, n),
+            params,
+        };
+        law.reset();
+        Ok(law)
+    }
+
+    /// Back to the initial adaptive state of Table 2 (all estimates 0, `delta = delta0`).
+    pub fn reset(&mut self) {
+        let s = &mut self.state;
+        s.theta_u.fill(0.0);
+        s.theta_w.fill(0.0);
+        s.eps_u.fill(0.0);
+        s.eps_w.fill(0.0);
+        s.eps_tau = 0.0;
+        s.delta = self.params.delta0;
+    }
+
+    pub fn params(&self) -> &FarcParams {
+        &self.params
+    }
+
+    pub fn n(&self) -> usize {
+        self.params.n()
+    }
+
+    pub fn state(&self) -> &AdaptiveState {
+        &self.state
+    }
+
+    /// The terms of the last successful step.
+    pub fn terms(&self) -> &FarcTerms {
+        &self.terms
+    }
+
+    /// Set the torque limit at run time (validated like the parameter).
+    pub fn set_torque_limit(&mut self, limit: &[f64]) -> Result<(), ConfigError> {
+        let mut p = self.params.clone();
+        p.torque_limit = limit.to_vec();
+        p.validate()?;
+        self.params.torque_limit.copy_from_slice(limit);
+        Ok(())
+    }
+
+    /// One control period: compute the torque from the measured `q`, `qd` and the
+    /// reference, then integrate the adaptive laws over `dt` [s].
+    ///
+    /// On error nothing changes (inputs are checked first; a non-finite result of the law
+    /// leaves the adaptive state as it was) and the caller must apply a safe torque.
+    pub fn step(
+        &mut self,
+        q: &[f64],
+        qd: &[f64],
+        reference: &RefSample,
+        dt: f64,
+    ) -> Result<&FarcTerms, StepError> {
+        let n = self.n();
+        check_input("q", q, n)?;
+        check_input("qd", qd, n)?;
+        check_input("q_ref", &reference.q, n)?;
+        check_input("qd_ref", &reference.qd, n)?;
+        check_input("qdd_ref", &reference.qdd, n)?;
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(StepError::BadStep(dt));
+        }
+        let p = &self.params;
+        let st = &self.state;
+        let t = &mut self.terms;
+
+        // Eqs. (12)-(14).
+        for i in 0..n {
+            t.e[i] = reference.q[i] - q[i];
+            t.ed[i] = reference.qd[i] - qd[i];
+            t.r[i] = t.ed[i] + p.lambda[i] * t.e[i];
+            self.qdd_r[i] = reference.qdd[i] + p.lambda[i] * t.ed[i];
+        }
+        // Fuzzy basis on x = [q, qd]; Eqs. (15)-(16).
+        self.x[..n].copy_from_slice(q);
+        self.x[n..].copy_from_slice(qd);
+        self.basis_u.evaluate(&self.x);
+        if !self.shared_basis {
+            self.basis_w.evaluate(&self.x);
+        }
+        let xi_u = self.basis_u.xi();
+        let xi_w = if self.shared_basis {
+            self.basis_u.xi()
+        } else {
+            self.basis_w.xi()
+        };
+        for i in 0..n {
+            t.u_hat[i] = dot_row(&st.theta_u, i, xi_u);
+            for j in 0..n {
+                t.w_hat[(i, j)] = dot_row(&st.theta_w, i * n + j, xi_w);
+            }
+        }
+        // v = -U_hat + qdd_r + alpha r + beta W_hat r.
+        for i in 0..n {
+            let mut wr = 0.0;
+            for j in 0..n {
+                wr += t.w_hat[(i, j)] * t.r[j];
+            }
+            self.v[i] = -t.u_hat[i] + self.qdd_r[i] + p.alpha[i] * t.r[i] + p.beta * wr;
+        }
+        // A = eps I + W_hat W_hat^T, y = A^-1 v; Eqs. (26), (28).
+        for i in 0..n {
+            for j in 0..n {
+                let mut s = 0.0;
+                for k in 0..n {
+                    s += t.w_hat[(i, k)] * t.w_hat[(j, k)];
+                }
+                self.a[(i, j)] = s + if i == j { p.epsilon } else { 0.0 };
+            }
+        }
+        self.y.copy_from(&self.v);
+        if self.a.iter().chain(self.y.iter()).any(|v| !v.is_finite()) {
+            return Err(StepError::NonFiniteOutput { what: "tau_c" });
+        }
+        // A is symmetric positive definite (eps > 0) and finite: the unchecked
+        // factorization is valid. Moving the buffer in and out keeps this allocation-free.
+        let a = std::mem::replace(&mut self.a, DMatrix::zeros(0, 0));
+        let chol = Cholesky::new_unchecked(a);
+        chol.solve_mut(&mut self.y);
+        self.a = chol.unpack();
+        for i in 0..n {
+            let mut s = 0.0;
+            for k in 0..n {
+                s += t.w_hat[(k, i)] * self.y[k];
+            }
+            t.tau_c[i] = s;
+            t.tau_0[i] = p.epsilon * self.y[i];
+        }
+        // Robust term, Eq. (27).
+        let mut s = 0.0;
+        for i in 0..n {
+            let mut k = st.eps_u[i] + st.eps_tau * t.tau_0[i].abs();
+            for j in 0..n {
+                k += st.eps_w[(i, j)] * t.tau_c[j].abs();
+            }
+            s += t.r[i].abs() * k;
+        }
+        let r2 = t.r.norm_squared();
+        let denom = r2 + st.delta;
+        t.s = s;
+        t.delta = st.delta;
+        t.eps_tau_hat = st.eps_tau;
+        t.saturated = false;
+        for i in 0..n {
+            t.tau_r[i] = if s == 0.0 { 0.0 } else { t.r[i] * s / denom };
+            let raw = t.tau_c[i] + t.tau_r[i];
+            let lim = p.torque_limit[i];
+            t.tau[i] = raw.clamp(-lim, lim);
+            t.saturated |= raw.abs() > lim;
+        }
+        if t.tau.iter().any(|v| !v.is_finite()) {
+            return Err(StepError::NonFiniteOutput { what: "tau" });
+        }
+
+        // Adaptation, Eqs. (29)-(34), explicit Euler over dt.
+        let rb = &p.robustness;
+        let st = &mut self.state;
+        let delta_rate = -p.lambda0 * s / denom;
+        let adapt_theta = !(rb.freeze_when_saturated && t.saturated);
+        if adapt_theta {
+            let decay = 1.0 - rb.theta_leakage * dt;
+            for i in 0..n {
+                let gain = -p.lambda_u * t.r[i] * dt;
+                update_row(&mut st.theta_u, i, xi_u, gain, decay, rb.theta_max);
+                for j in 0..n {
+                    let gain = -p.lambda_w * t.r[i] * (t.tau_c[j] - p.beta * t.r[j]) * dt;
+                    update_row(&mut st.theta_w, i * n + j, xi_w, gain, decay, rb.theta_max);
+                }
+            }
+        }
+        let mut r_dot_tau0 = 0.0;
+        for i in 0..n {
+            let ri = t.r[i].abs();
+            st.eps_u[i] = (st.eps_u[i] + p.eta0 * ri * dt).min(rb.eps_hat_max);
+            for j in 0..n {
+                st.eps_w[(i, j)] =
+                    (st.eps_w[(i, j)] + p.eta0 * ri * t.tau_c[j].abs() * dt).min(rb.eps_hat_max);
+            }
+            r_dot_tau0 += ri * t.tau_0[i].abs();
+        }
+        st.eps_tau = (st.eps_tau + p.eta0 * r_dot_tau0 * dt).min(rb.eps_hat_max);
+        st.delta += delta_rate * dt;
+        if rb.delta_min > 0.0 {
+            st.delta = st.delta.max(rb.delta_min);
+        }
+        Ok(&self.terms)
+    }
+}
+
+#[inline]
+fn dot_row(m: &DMatrix<f64>, row: usize, xi: &[f64]) -> f64 {
+    let mut s = 0.0;
+    for (k, x) in xi.iter().enumerate() {
+        s += m[(row, k)] * x;
+    }
+    s
+}
+
+/// `theta_row <- decay * theta_row + gain * xi`, then project onto the ball `|theta| <= max`.
+#[inline]
+fn update_row(m: &mut DMatrix<f64>, row: usize, xi: &[f64], gain: f64, decay: f64, max: f64) {
+    let mut norm2 = 0.0;
+    for (k, x) in xi.iter().enumerate() {
+        let v = decay * m[(row, k)] + gain * x;
+        m[(row, k)] = v;
+        norm2 += v * v;
+    }
+    if max.is_finite() && norm2 > max * max {
+        let scale = max / norm2.sqrt();
+        for k in 0..xi.len() {
+            m[(row, k)] *= scale;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(n: usize) -> RefSample {
+        let mut s = RefSample::zeros(n);
+        s.q.iter_mut()
+            .enumerate()
+            .for_each(|(i, v)| *v = 0.1 * i as f64 + 0.3);
+        s.qd.iter_mut().for_each(|v| *v = 0.2);
+        s.qdd.iter_mut().for_each(|v| *v = -0.1);
+        s
+    }
+
+    #[test]
+    fn first_step_from_zero_estimates_applies_no_torque() {
+        // With theta_w = 0 the law's W_hat is 0, so tau_c = 0; the robust gains start at 0,
+        // so tau_r = 0 too: the printed law starts from zero torque and must learn.
+        let mut law = FarcLaw::new(FarcParams::paper_as_printed(2)).unwrap();
+        let t = law
+            .step(&[0.0, 0.0], &[0.0, 0.0], &sample(2), 1e-3)
+            .unwrap();
+        assert_eq!(t.tau.as_slice(), &[0.0, 0.0]);
+        // tau_0 = v (A = eps I and eps A^-1 = I): qdd_r + alpha r.
+        let r0 = 0.2 + 50.0 * 0.3;
+        assert!((t.tau_0[0] - (-0.1 + 50.0 * 0.2 + 500.0 * r0)).abs() < 1e-9);
+        // and the adaptation moved theta_w by lambda_w * beta * xi r_i r_j dt.
+        let st = law.state();
+        assert!(st.theta_w.iter().all(|v| *v >= 0.0) && st.theta_w.max() > 0.0);
+        assert!(st.theta_u.max() < 0.0, "r > 0 drives theta_u down (Eq. 29)");
+    }
+
+    #[test]
+    fn tau_c_and_tau_0_satisfy_w_hat_tau_c_plus_tau_0_equals_v() {
+        // Identity behind Eq. (38): W_hat tau_c = v - tau_0.
+        let mut law = FarcLaw::new(FarcParams::paper_as_printed(2)).unwrap();
+        let reference = sample(2);
+        for k in 0..50 {
+            let q = [0.01 * k as f64, -0.02 * k as f64];
+            law.step(&q, &[0.1, -0.1], &reference, 1e-3).unwrap();
+        }
+        let v = law.v.clone();
+        let t = law.terms();
+        let lhs = &t.w_hat * &t.tau_c + &t.tau_0;
+        assert!((lhs - v).abs().max() < 1e-8);
+    }
+
+    #[test]
+    fn rejects_bad_input_and_keeps_state() {
+        let mut law = FarcLaw::new(FarcParams::paper(2)).unwrap();
+        let reference = sample(2);
+        law.step(&[0.0, 0.1], &[0.0, 0.0], &reference, 1e-3)
+            .unwrap();
+        let before = law.state().clone();
+        assert!(matches!(
+            law.step(&[f64::NAN, 0.0], &[0.0, 0.0], &reference, 1e-3),
+            Err(StepError::NonFiniteInput {
+                what: "q",
+                index: 0,
+                ..
+            })
+        ));
+        assert!(matches!(
+            law.step(&[0.0], &[0.0, 0.0], &reference, 1e-3),
+            Err(StepError::Length { .. })
+        ));
+        assert!(matches!(
+            law.step(&[0.0, 0.0], &[0.0, 0.0], &reference, 0.0),
+            Err(StepError::BadStep(_))
+        ));
+        assert_eq!(law.state(), &before);
+    }
+
+    #[test]
+    fn torque_limit_clamps_and_flags() {
+        let mut p = FarcParams::paper(2);
+        p.torque_limit = vec![1.0, 2.0];
+        let mut law = FarcLaw::new(p).unwrap();
+        let reference = sample(2);
+        let mut saw = false;
+        for _ in 0..200 {
+            let t = law
+                .step(&[-1.0, -1.0], &[0.0, 0.0], &reference, 1e-3)
+                .unwrap();
+            assert!(t.tau[0].abs() <= 1.0 && t.tau[1].abs() <= 2.0);
+            saw |= t.saturated;
+        }
+        assert!(saw);
+    }
+
+    #[test]
+    fn validation_rejects_bad_gains() {
+        let mut p = FarcParams::paper(2);
+        p.beta = -1.0;
+        assert_eq!(p.validate().unwrap_err().name, "beta");
+        let mut p = FarcParams::paper(2);
+        p.lambda = vec![50.0];
+        assert_eq!(p.validate().unwrap_err().name, "lambda");
+        let mut p = FarcParams::paper(2);
+        p.robustness.delta_min = 2.0;
+        assert_eq!(p.validate().unwrap_err().name, "delta_min");
+    }
+}
