@@ -22,9 +22,12 @@
 //!
 //! What rclpy's output has in addition, and why [`from_cdr`] tolerates it:
 //! * it is often *longer* than the data: rmw_fastrtps sizes the buffer with
-//!   its size estimate, which counts 8-byte alignment before every `float64[]`
-//!   even when the sequence is empty, and the buffer keeps that length. The
-//!   extra bytes at the end are not data.
+//!   its size estimate, which counts the 8-byte alignment before the elements
+//!   of a `float64[]` even when the sequence is empty (0 or 4 bytes each), and
+//!   the buffer keeps that length: an empty `JointState` is 36 bytes of data
+//!   in a 44-byte buffer. The extra bytes at the end are not data.
+//! * it is not padded to a multiple of 4 (a default `Header` is 17 bytes),
+//!   and the option bytes of the header stay `00 00`.
 //! * padding bytes (inside and at the end) are not initialised by rmw: they
 //!   contain whatever the allocator left there. Ours are zeros.
 
