@@ -4,14 +4,14 @@
 //!
 //! | topic | type | written by → read by | our writer | our reader |
 //! |---|---|---|---|---|
-//! | `/joint_states` | `sensor_msgs/JointState` | plant_sim → farc_controller | reliable, volatile, 10 | best effort, volatile, 1 |
+//! | `/joint_states` | `sensor_msgs/JointState` | plant_sim → farc_controller, tools | reliable, volatile, 10 | best effort, volatile, 1 |
 //! | `/effort_controller/commands` | `std_msgs/Float64MultiArray` | farc_controller → plant_sim | reliable, volatile, 10 | best effort, volatile, 1 |
-//! | `/farc_controller/reference` | `sensor_msgs/JointState` | farc_controller → tools | reliable, volatile, 10 | best effort, volatile, 10 |
-//! | `/farc_controller/tracking_error` | `sensor_msgs/JointState` | farc_controller → tools | reliable, volatile, 10 | best effort, volatile, 10 |
-//! | `/diagnostics` | `diagnostic_msgs/DiagnosticArray` | all nodes → aggregator, tools | reliable, volatile, 10 | best effort, volatile, 10 |
-//! | `/clock` | `rosgraph_msgs/Clock` | plant_sim → every sim-time node | reliable, volatile, 1 | best effort, volatile, 1 |
-//! | `/plant_sim/base_odometry` | `nav_msgs/Odometry` | plant_sim → tools | reliable, volatile, 10 | best effort, volatile, 10 |
-//! | `/plant_sim/end_effector` | `geometry_msgs/PointStamped` | plant_sim → tools | reliable, volatile, 10 | best effort, volatile, 10 |
+//! | `/farc_controller/reference` | `sensor_msgs/JointState` | farc_controller → tools, tests | reliable, volatile, 10 | best effort, volatile, 10 |
+//! | `/farc_controller/tracking_error` | `sensor_msgs/JointState` | farc_controller → tools, tests | reliable, volatile, 10 | best effort, volatile, 10 |
+//! | `/diagnostics` | `diagnostic_msgs/DiagnosticArray` | plant_sim, farc_controller → diagnostic_aggregator, tools, tests | reliable, volatile, 10 | best effort, volatile, 10 |
+//! | `/clock` | `rosgraph_msgs/Clock` | plant_sim → every node on sim time | reliable, volatile, 1 | best effort, volatile, 1 |
+//! | `/plant_sim/base_odometry` | `nav_msgs/Odometry` | plant_sim → tools, tests | reliable, volatile, 10 | best effort, volatile, 10 |
+//! | `/plant_sim/end_effector` | `geometry_msgs/PointStamped` | plant_sim → tools, tests | reliable, volatile, 10 | best effort, volatile, 10 |
 //!
 //! The rules behind the profiles (measured with ros2-client 0.12.1 against
 //! rclpy / Fast DDS, see `ros2-interop-facts.md`):
@@ -325,6 +325,36 @@ mod tests {
                 assert!(q.depth >= 1, "{}", t.name);
                 assert!(!q.reason.is_empty(), "{}", t.name);
             }
+        }
+    }
+
+    /// The table in the module docs is the data of [`all`], row by row.
+    #[test]
+    fn module_doc_table_matches_the_data() {
+        fn qos(q: &Qos) -> String {
+            let r = match q.reliability {
+                Reliability::Reliable => "reliable",
+                Reliability::BestEffort => "best effort",
+            };
+            let d = match q.durability {
+                Durability::Volatile => "volatile",
+                Durability::TransientLocal => "transient local",
+            };
+            format!("{r}, {d}, {}", q.depth)
+        }
+        let source = include_str!("topics.rs");
+        for t in all() {
+            let row = format!(
+                "//! | `{}` | `{}/{}` | {} → {} | {} | {} |",
+                t.name,
+                t.ros_type.0,
+                t.ros_type.1,
+                t.written_by,
+                t.read_by,
+                qos(&t.writer_qos),
+                qos(&t.reader_qos)
+            );
+            assert!(source.contains(&row), "module doc lacks the row\n{row}");
         }
     }
 
