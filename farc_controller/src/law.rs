@@ -111,6 +111,10 @@ impl Default for Robustness {
     }
 }
 
+/// Default `epsilon` of the robust variant (Table 2 prints 0.001; the paper only asks for
+/// "an arbitrary small positive real number").
+pub const DEFAULT_EPSILON: f64 = 0.1;
+
 /// Parameters of the FARC law. Defaults: Table 2 of the paper plus [`Robustness::robust`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -121,11 +125,12 @@ pub struct FarcParams {
     pub beta: f64,
     /// `Lambda`, diagonal, > 0 [1/s]. Table 2: diag(50, 50).
     pub lambda: Vec<f64>,
-    /// Adaptation rate of `theta_u`, > 0. Table 2: 5.
+    /// Adaptation rate of `theta_u`, >= 0 (0 freezes `U_hat` at 0, for ablation). Table 2: 5.
     pub lambda_u: f64,
     /// Adaptation rate of `theta_w`, > 0. Table 2: 5.
     pub lambda_w: f64,
-    /// Regularization `eps` of Eqs. 26 and 28, > 0. Table 2: 0.001.
+    /// Regularization `eps` of Eqs. 26 and 28, > 0. Table 2: 0.001; default
+    /// [`DEFAULT_EPSILON`].
     pub epsilon: f64,
     /// Adaptation rate of the robust-gain estimates, >= 0. Table 2: 0.001.
     pub eta0: f64,
@@ -144,8 +149,17 @@ pub struct FarcParams {
 }
 
 impl FarcParams {
-    /// Table 2 for an `n`-joint arm, with the default robustness.
+    /// The default: Table 2 for an `n`-joint arm, except `epsilon = 0.1` (Table 2: 0.001),
+    /// with the default robustness. See `docs/paper-notes.md` for why.
     pub fn paper(n: usize) -> Self {
+        FarcParams {
+            epsilon: DEFAULT_EPSILON,
+            ..Self::table2(n)
+        }
+    }
+
+    /// Table 2 exactly (`epsilon = 0.001`), with the default robustness.
+    pub fn table2(n: usize) -> Self {
         FarcParams {
             alpha: vec![500.0; n],
             beta: 500.0,
@@ -167,7 +181,7 @@ impl FarcParams {
     pub fn paper_as_printed(n: usize) -> Self {
         FarcParams {
             robustness: Robustness::as_printed(),
-            ..Self::paper(n)
+            ..Self::table2(n)
         }
     }
 
@@ -227,7 +241,7 @@ impl FarcParams {
             }
         }
         pos("beta", self.beta)?;
-        pos("lambda_u", self.lambda_u)?;
+        nonneg("lambda_u", self.lambda_u)?;
         pos("lambda_w", self.lambda_w)?;
         pos("epsilon", self.epsilon)?;
         nonneg("eta0", self.eta0)?;

@@ -1,0 +1,339 @@
+//! `farc_offline`: the paper's closed loop, offline.
+//!
+//! - `farc_offline paper --out out/paper`: the paper's Section 5 (FARC and PD, ground,
+//!   orbit, ground-then-orbit), CSV time series, Figs. 3–7 as PNG, a summary table.
+//! - `farc_offline run ...`: one scenario with one controller, any options.
+//! - `farc_offline study --out docs/results.md`: every measured case, as Markdown.
+
+use std::fs::File;
+use std::io::{BufWriter, IsTerminal};
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand, ValueEnum};
+use closed_loop::cases::Named;
+use closed_loop::csv::CsvWriter;
+use closed_loop::plots;
+use closed_loop::runner::{ControllerSpec, Noise, Row, RunSummary, Scenario, Schedule, run_with};
+use closed_loop::{Metrics, MetricsAcc};
+use indicatif::{ProgressBar, ProgressStyle};
+use plant_sim::ArmParams;
+
+#[derive(Parser)]
+#[command(
+    name = "farc_offline",
+    version,
+    about = "Offline closed loop of the FARC space-manipulator paper"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+    /// No progress bar.
+    #[arg(long, global = true)]
+    quiet: bool,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Model {
+    Ground,
+    Space,
+    /// Ground until --switch-at, then free-floating.
+    Switch,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// The paper's Section 5: FARC against PD on the ground, in orbit and through the switch.
+    Paper {
+        /// Output folder for CSV files and figures.
+        #[arg(long, default_value = "out/paper")]
+        out: PathBuf,
+    },
+    /// One scenario with one controller.
+    Run {
+        #[arg(long, value_enum, default_value = "ground")]
+        model: Model,
+        /// Switch time for `--model switch` [s].
+        #[arg(long, default_value_t = 5.0)]
+        switch_at: f64,
+        #[arg(long, value_enum, default_value = "farc")]
+        controller: Named,
+        /// Simulated time [s].
+        #[arg(long, default_value_t = 10.0)]
+        duration: f64,
+        /// Control rate [Hz].
+        #[arg(long, default_value_t = 1000.0)]
+        rate: f64,
+        /// RK4 sub-steps per control period.
+        #[arg(long, default_value_t = 1)]
+        substeps: u32,
+        /// Initial joint error [rad], one value per joint (comma separated).
+        #[arg(long, value_delimiter = ',', default_values_t = [0.0, 0.0])]
+        initial_error: Vec<f64>,
+        /// Noise std on measured q [rad] (0 = none).
+        #[arg(long, default_value_t = 0.0)]
+        noise_q: f64,
+        /// Noise std on measured qd [rad/s].
+        #[arg(long, default_value_t = 0.0)]
+        noise_qd: f64,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Transport delay in whole control periods.
+        #[arg(long, default_value_t = 0)]
+        delay: usize,
+        /// Per-joint torque limit [N m].
+        #[arg(long)]
+        torque_limit: Option<f64>,
+        /// Arm parameters (TOML, see plant_sim/config/paper_arm.toml). Default: Table 1.
+        #[arg(long)]
+        arm: Option<PathBuf>,
+        /// CSV output file.
+        #[arg(long, default_value = "out/run.csv")]
+        csv: PathBuf,
+        /// Also write a tracking figure next to the CSV.
+        #[arg(long)]
+        plot: bool,
+    },
+    /// Every measured case of the reproduction, as a Markdown report.
+    Study {
+        #[arg(long, default_value = "docs/results.md")]
+        out: PathBuf,
+        /// Length of the long ground run [s].
+        #[arg(long, default_value_t = 900.0)]
+        long: f64,
+    },
+}
+
+fn progress(total: usize, quiet: bool, label: &str) -> ProgressBar {
+    if quiet || !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let pb = ProgressBar::new(total as u64);
+    pb.set_style(
+        ProgressStyle::with_template("{msg:28} [{bar:40}] {pos}/{len} periods ({eta})")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    pb.set_message(label.to_string());
+    pb
+}
+
+/// Run one scenario: rows kept, CSV written, metrics over [2, T].
+fn run_case(
+    scenario: &Scenario,
+    spec: &ControllerSpec,
+    csv: Option<&Path>,
+    quiet: bool,
+    label: &str,
+) -> Result<(RunSummary, Vec<Row>, Metrics)> {
+    let pb = progress(scenario.periods(), quiet, label);
+    let mut writer = match csv {
+        Some(path) => {
+            if let Some(dir) = path.parent() {
+                std::fs::create_dir_all(dir)?;
+            }
+            let f = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+            Some(CsvWriter::new(BufWriter::new(f), scenario.arm.n())?)
+        }
+        None => None,
+    };
+    let mut rows = Vec::with_capacity(scenario.periods());
+    let mut acc = MetricsAcc::new(scenario.arm.n(), 2.0, scenario.duration);
+    let mut io_err = None;
+    let summary = run_with(scenario, spec, |r| {
+        if let Some(w) = writer.as_mut()
+            && let Err(e) = w.write(r)
+        {
+            io_err.get_or_insert(e);
+        }
+        acc.add(r);
+        rows.push(r.clone());
+        if rows.len() % 1000 == 0 {
+            pb.set_position(rows.len() as u64);
+        }
+    })?;
+    pb.finish_and_clear();
+    if let Some(e) = io_err {
+        return Err(e.into());
+    }
+    if let Some(w) = writer {
+        w.finish()?;
+    }
+    Ok((summary, rows, acc.finish()))
+}
+
+fn print_table_header() {
+    println!(
+        "| case | task RMS [2,T] (mm) | task max (mm) | q1 RMS (mrad) | q2 RMS (mrad) | peak tau1/tau2 (N m) | status |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+}
+
+fn print_row(label: &str, s: &RunSummary, m: &Metrics) {
+    let status = match &s.diverged {
+        None => "ok".to_string(),
+        Some(d) => format!("diverged at {:.3} s: {}", d.t, d.reason),
+    };
+    println!(
+        "| {label} | {:.4} | {:.4} | {:.4} | {:.4} | {:.1} / {:.1} | {status} |",
+        m.task_rms * 1e3,
+        m.task_max * 1e3,
+        m.joint_rms[0] * 1e3,
+        m.joint_rms.get(1).copied().unwrap_or(0.0) * 1e3,
+        s.tau_peak[0],
+        s.tau_peak.get(1).copied().unwrap_or(0.0),
+    );
+}
+
+fn paper(out: &Path, quiet: bool) -> Result<()> {
+    std::fs::create_dir_all(out)?;
+    let switch = Schedule::GroundThenSpace { switch_at: 5.0 };
+    let mut results = Vec::new();
+    print_table_header();
+    for (sched, tag) in [
+        (Schedule::Ground, "ground"),
+        (Schedule::Space, "space"),
+        (switch, "switch"),
+    ] {
+        for named in [Named::Farc, Named::Pd] {
+            let sc = Scenario::paper(sched);
+            let csv = out.join(format!("{}_{tag}.csv", named.slug()));
+            let label = format!("{} — {}", named.label(), sched.name());
+            let (s, rows, m) = run_case(&sc, &named.spec(None), Some(&csv), quiet, &label)?;
+            print_row(&label, &s, &m);
+            results.push((named, tag, rows));
+        }
+    }
+    let get = |named: Named, tag: &str| -> &[Row] {
+        &results
+            .iter()
+            .find(|(n, t, _)| *n == named && *t == tag)
+            .expect("ran")
+            .2
+    };
+    plots::tracking_figure(
+        &out.join("fig3_pd_ground.png"),
+        "Fig. 3 — PD + gravity term on the ground",
+        get(Named::Pd, "ground"),
+    )?;
+    plots::tracking_figure(
+        &out.join("fig4_pd_space.png"),
+        "Fig. 4 — the same PD in orbit",
+        get(Named::Pd, "space"),
+    )?;
+    plots::tracking_figure(
+        &out.join("fig5_farc_ground.png"),
+        "Fig. 5 — FARC on the ground",
+        get(Named::Farc, "ground"),
+    )?;
+    plots::tracking_figure(
+        &out.join("fig6_farc_space.png"),
+        "Fig. 6 — FARC in orbit (same parameters)",
+        get(Named::Farc, "space"),
+    )?;
+    plots::tracking_figure(
+        &out.join("fig6b_farc_switch.png"),
+        "FARC through the ground-to-orbit switch at t = 5 s",
+        get(Named::Farc, "switch"),
+    )?;
+    plots::error_figure(
+        &out.join("fig7_errors.png"),
+        "Fig. 7 — tracking errors through the switch at t = 5 s, FARC against PD",
+        &[
+            ("FARC", get(Named::Farc, "switch")),
+            ("PD + gravity", get(Named::Pd, "switch")),
+        ],
+    )?;
+    plots::base_figure(
+        &out.join("base_space.png"),
+        "Base pose in orbit (free-floating base)",
+        &[
+            ("FARC", get(Named::Farc, "space")),
+            ("PD + gravity", get(Named::Pd, "space")),
+        ],
+    )?;
+    eprintln!("wrote CSV files and figures to {}", out.display());
+    Ok(())
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Paper { out } => paper(&out, cli.quiet),
+        Command::Run {
+            model,
+            switch_at,
+            controller,
+            duration,
+            rate,
+            substeps,
+            initial_error,
+            noise_q,
+            noise_qd,
+            seed,
+            delay,
+            torque_limit,
+            arm,
+            csv,
+            plot,
+        } => {
+            let schedule = match model {
+                Model::Ground => Schedule::Ground,
+                Model::Space => Schedule::Space,
+                Model::Switch => Schedule::GroundThenSpace { switch_at },
+            };
+            let mut sc = Scenario::paper(schedule);
+            if let Some(path) = arm {
+                let text = std::fs::read_to_string(&path)
+                    .with_context(|| format!("reading {}", path.display()))?;
+                sc.arm = ArmParams::from_toml_str(&text)
+                    .with_context(|| format!("in {}", path.display()))?;
+                if sc.arm.n() != 2 {
+                    bail!(
+                        "the named controllers and the Table 2 circle are for two joints; {} has {}",
+                        path.display(),
+                        sc.arm.n()
+                    );
+                }
+            }
+            sc.duration = duration;
+            sc.rate_hz = rate;
+            sc.substeps = substeps;
+            sc.initial_error = initial_error;
+            sc.delay_periods = delay;
+            if noise_q > 0.0 || noise_qd > 0.0 {
+                sc.noise = Some(Noise {
+                    q_std: noise_q,
+                    qd_std: noise_qd,
+                    seed,
+                });
+            }
+            let label = format!("{} — {}", controller.label(), schedule.name());
+            let (s, rows, m) = run_case(
+                &sc,
+                &controller.spec(torque_limit),
+                Some(&csv),
+                cli.quiet,
+                &label,
+            )?;
+            print_table_header();
+            print_row(&label, &s, &m);
+            if plot {
+                let png = csv.with_extension("png");
+                plots::tracking_figure(&png, &label, &rows)?;
+                eprintln!("wrote {}", png.display());
+            }
+            eprintln!("wrote {}", csv.display());
+            Ok(())
+        }
+        Command::Study { out, long } => {
+            let report = closed_loop::study::report(long)?;
+            if let Some(dir) = out.parent() {
+                std::fs::create_dir_all(dir)?;
+            }
+            std::fs::write(&out, report)?;
+            eprintln!("wrote {}", out.display());
+            Ok(())
+        }
+    }
+}

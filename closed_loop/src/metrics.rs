@@ -1,0 +1,87 @@
+//! Tracking metrics over a time window, accumulated row by row (no storage needed).
+
+use crate::runner::Row;
+
+/// RMS and max errors and peak torques over `[from, to)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Metrics {
+    pub from: f64,
+    pub to: f64,
+    pub samples: usize,
+    /// RMS of the task-space error norm [m].
+    pub task_rms: f64,
+    /// Max of the task-space error norm [m].
+    pub task_max: f64,
+    /// RMS of each joint error [rad].
+    pub joint_rms: Vec<f64>,
+    /// Max |joint error| [rad].
+    pub joint_max: Vec<f64>,
+    /// Peak |tau| per joint [N m].
+    pub tau_peak: Vec<f64>,
+    /// RMS torque per joint [N m].
+    pub tau_rms: Vec<f64>,
+}
+
+/// Accumulates [`Metrics`] from rows.
+#[derive(Debug, Clone)]
+pub struct MetricsAcc {
+    m: Metrics,
+}
+
+impl MetricsAcc {
+    pub fn new(n: usize, from: f64, to: f64) -> Self {
+        MetricsAcc {
+            m: Metrics {
+                from,
+                to,
+                samples: 0,
+                task_rms: 0.0,
+                task_max: 0.0,
+                joint_rms: vec![0.0; n],
+                joint_max: vec![0.0; n],
+                tau_peak: vec![0.0; n],
+                tau_rms: vec![0.0; n],
+            },
+        }
+    }
+
+    pub fn add(&mut self, row: &Row) {
+        let m = &mut self.m;
+        // A tiny tolerance keeps t = from on the grid inside the window.
+        if row.t < m.from - 1e-9 || row.t >= m.to - 1e-9 {
+            return;
+        }
+        m.samples += 1;
+        let et = row.task_error();
+        m.task_rms += et * et;
+        m.task_max = m.task_max.max(et);
+        for i in 0..row.q.len() {
+            let e = row.q_ref[i] - row.q[i];
+            m.joint_rms[i] += e * e;
+            m.joint_max[i] = m.joint_max[i].max(e.abs());
+            m.tau_peak[i] = m.tau_peak[i].max(row.tau[i].abs());
+            m.tau_rms[i] += row.tau[i] * row.tau[i];
+        }
+    }
+
+    pub fn finish(&self) -> Metrics {
+        let mut m = self.m.clone();
+        let k = m.samples.max(1) as f64;
+        m.task_rms = (m.task_rms / k).sqrt();
+        for v in m.joint_rms.iter_mut().chain(m.tau_rms.iter_mut()) {
+            *v = (*v / k).sqrt();
+        }
+        if m.samples == 0 {
+            m.task_rms = f64::NAN;
+        }
+        m
+    }
+}
+
+/// Metrics of `rows` over `[from, to)`.
+pub fn metrics(rows: &[Row], from: f64, to: f64) -> Metrics {
+    let n = rows.first().map_or(0, |r| r.q.len());
+    let mut acc = MetricsAcc::new(n, from, to);
+    rows.iter().for_each(|r| acc.add(r));
+    acc.finish()
+}

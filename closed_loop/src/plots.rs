@@ -1,0 +1,297 @@
+//! PNG figures in the spirit of the paper's Figs. 3–7 (joint and task-space tracking,
+//! tracking errors, torques; FARC against PD), drawn with plotters and an embedded font
+//! (no system font needed).
+
+use std::path::Path;
+use std::sync::Once;
+
+use anyhow::{Context, Result};
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+
+use crate::runner::Row;
+
+const FONT: &str = "sans-serif";
+
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        plotters::style::register_font(FONT, FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT)
+            .map_err(|_| ())
+            .expect("embedded font is valid");
+    });
+}
+
+/// One line on a panel.
+pub struct Series {
+    pub label: String,
+    pub color: RGBColor,
+    pub dashed: bool,
+    pub points: Vec<(f64, f64)>,
+}
+
+/// One chart: a set of lines over a shared x axis.
+pub struct Panel {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub series: Vec<Series>,
+    /// Equal axis scales (for x-y paths).
+    pub equal_aspect: bool,
+}
+
+pub const BLUE: RGBColor = RGBColor(31, 119, 180);
+pub const RED: RGBColor = RGBColor(214, 39, 40);
+pub const GREEN: RGBColor = RGBColor(44, 160, 44);
+pub const GREY: RGBColor = RGBColor(90, 90, 90);
+pub const ORANGE: RGBColor = RGBColor(255, 127, 14);
+
+fn bounds(panel: &Panel) -> ((f64, f64), (f64, f64)) {
+    let mut xr = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut yr = (f64::INFINITY, f64::NEG_INFINITY);
+    for s in &panel.series {
+        for &(x, y) in &s.points {
+            if x.is_finite() && y.is_finite() {
+                xr = (xr.0.min(x), xr.1.max(x));
+                yr = (yr.0.min(y), yr.1.max(y));
+            }
+        }
+    }
+    if !xr.0.is_finite() {
+        return ((0.0, 1.0), (-1.0, 1.0));
+    }
+    let pad = |(a, b): (f64, f64)| {
+        let span = (b - a).abs().max(1e-12);
+        (a - 0.05 * span, b + 0.05 * span)
+    };
+    let (mut xr, mut yr) = (pad(xr), pad(yr));
+    if panel.equal_aspect {
+        let (cx, cy) = ((xr.0 + xr.1) / 2.0, (yr.0 + yr.1) / 2.0);
+        let half = (xr.1 - xr.0).max(yr.1 - yr.0) / 2.0;
+        xr = (cx - half, cx + half);
+        yr = (cy - half, cy + half);
+    }
+    (xr, yr)
+}
+
+/// Draw panels in a grid with `cols` columns into a PNG of `width` x `height` pixels.
+pub fn draw(
+    path: &Path,
+    title: &str,
+    panels: &[Panel],
+    cols: usize,
+    size: (u32, u32),
+) -> Result<()> {
+    register_font();
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(title, (FONT, 26))?;
+    let rows = panels.len().div_ceil(cols);
+    let areas = root.split_evenly((rows, cols));
+    for (panel, area) in panels.iter().zip(areas.iter()) {
+        let ((x0, x1), (y0, y1)) = bounds(panel);
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.title, (FONT, 18))
+            .margin(8)
+            .x_label_area_size(36)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, y0..y1)?;
+        chart
+            .configure_mesh()
+            .x_desc(&panel.x_label)
+            .y_desc(&panel.y_label)
+            .label_style((FONT, 13))
+            .axis_desc_style((FONT, 14))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()?;
+        for s in &panel.series {
+            let style = ShapeStyle::from(&s.color).stroke_width(2);
+            let pts = s
+                .points
+                .iter()
+                .copied()
+                .filter(|(x, y)| x.is_finite() && y.is_finite());
+            let color = s.color;
+            if s.dashed {
+                chart
+                    .draw_series(DashedLineSeries::new(pts, 6, 4, style))?
+                    .label(&s.label)
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color));
+            } else {
+                chart
+                    .draw_series(LineSeries::new(pts, style))?
+                    .label(&s.label)
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color));
+            }
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(GREY)
+            .label_font((FONT, 13))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()?;
+    }
+    root.present()
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+/// Decimate to at most ~2000 points per line (plots only; the CSV keeps every row).
+fn stride(rows: &[Row]) -> usize {
+    (rows.len() / 2000).max(1)
+}
+
+fn line(
+    rows: &[Row],
+    label: &str,
+    color: RGBColor,
+    dashed: bool,
+    f: impl Fn(&Row) -> f64,
+) -> Series {
+    Series {
+        label: label.to_string(),
+        color,
+        dashed,
+        points: rows
+            .iter()
+            .step_by(stride(rows))
+            .map(|r| (r.t, f(r)))
+            .collect(),
+    }
+}
+
+fn panel(title: &str, y: &str, series: Vec<Series>) -> Panel {
+    Panel {
+        title: title.into(),
+        x_label: "t (s)".into(),
+        y_label: y.into(),
+        series,
+        equal_aspect: false,
+    }
+}
+
+/// Joint and task-space tracking of one run (the layout of the paper's Figs. 3–6):
+/// q1, q2 against their references, x and y against theirs, and the x-y path.
+pub fn tracking_figure(path: &Path, title: &str, rows: &[Row]) -> Result<()> {
+    let n = rows.first().map_or(0, |r| r.q.len());
+    let mut panels = Vec::new();
+    for i in 0..n {
+        panels.push(panel(
+            &format!("joint {}", i + 1),
+            "q (rad)",
+            vec![
+                line(rows, "reference", GREY, true, |r| r.q_ref[i]),
+                line(rows, "actual", BLUE, false, |r| r.q[i]),
+            ],
+        ));
+    }
+    for (k, name) in ["x", "y"].into_iter().enumerate() {
+        panels.push(panel(
+            &format!("end effector {name} (base frame)"),
+            &format!("{name} (m)"),
+            vec![
+                line(rows, "reference", GREY, true, |r| r.ee_ref[k]),
+                line(rows, "actual", BLUE, false, |r| r.ee[k]),
+            ],
+        ));
+    }
+    let s = stride(rows);
+    panels.push(Panel {
+        title: "end-effector path".into(),
+        x_label: "x (m)".into(),
+        y_label: "y (m)".into(),
+        series: vec![
+            Series {
+                label: "reference".into(),
+                color: GREY,
+                dashed: true,
+                points: rows
+                    .iter()
+                    .step_by(s)
+                    .map(|r| (r.ee_ref[0], r.ee_ref[1]))
+                    .collect(),
+            },
+            Series {
+                label: "actual".into(),
+                color: BLUE,
+                dashed: false,
+                points: rows.iter().step_by(s).map(|r| (r.ee[0], r.ee[1])).collect(),
+            },
+        ],
+        equal_aspect: true,
+    });
+    panels.push(panel(
+        "joint torques",
+        "tau (N m)",
+        (0..n)
+            .map(|i| {
+                line(
+                    rows,
+                    &format!("tau_{}", i + 1),
+                    [BLUE, RED, GREEN, ORANGE][i % 4],
+                    false,
+                    |r| r.tau[i],
+                )
+            })
+            .collect(),
+    ));
+    draw(path, title, &panels, 2, (1400, 1200))
+}
+
+/// Tracking errors of several runs on common axes (the paper's Fig. 7): e_x, e_y, e_q1, e_q2.
+pub fn error_figure(path: &Path, title: &str, runs: &[(&str, &[Row])]) -> Result<()> {
+    let colors = [BLUE, RED, GREEN, ORANGE];
+    let n = runs
+        .first()
+        .and_then(|(_, r)| r.first())
+        .map_or(0, |r| r.q.len());
+    let mut panels = Vec::new();
+    for (k, name) in ["x", "y"].into_iter().enumerate() {
+        panels.push(panel(
+            &format!("task error e_{name}"),
+            "m",
+            runs.iter()
+                .enumerate()
+                .map(|(c, (label, rows))| {
+                    line(rows, label, colors[c % 4], false, |r| r.ee_ref[k] - r.ee[k])
+                })
+                .collect(),
+        ));
+    }
+    for i in 0..n {
+        panels.push(panel(
+            &format!("joint error e_q{}", i + 1),
+            "rad",
+            runs.iter()
+                .enumerate()
+                .map(|(c, (label, rows))| {
+                    line(rows, label, colors[c % 4], false, |r| r.q_ref[i] - r.q[i])
+                })
+                .collect(),
+        ));
+    }
+    draw(path, title, &panels, 2, (1400, 900))
+}
+
+/// Base pose in orbit (x0, y0, theta0) of one or more runs.
+pub fn base_figure(path: &Path, title: &str, runs: &[(&str, &[Row])]) -> Result<()> {
+    let colors = [BLUE, RED, GREEN, ORANGE];
+    let panels: Vec<Panel> = [("x0", "m"), ("y0", "m"), ("theta0", "rad")]
+        .iter()
+        .enumerate()
+        .map(|(k, (name, unit))| {
+            panel(
+                &format!("base {name}"),
+                unit,
+                runs.iter()
+                    .enumerate()
+                    .map(|(c, (label, rows))| {
+                        line(rows, label, colors[c % 4], false, |r| r.base[k])
+                    })
+                    .collect(),
+            )
+        })
+        .collect();
+    draw(path, title, &panels, 3, (1500, 450))
+}

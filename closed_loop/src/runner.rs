@@ -1,0 +1,410 @@
+//! The offline closed loop: plant and controller in one process at a fixed control rate
+//! with a zero-order hold, as a digital controller sees a continuous plant.
+//!
+//! Each control period `k` (t = k dt):
+//! 1. at a ground-then-space switch time, the plant changes model (q, qd kept, base
+//!    released at rest);
+//! 2. the plant state is measured (with optional Gaussian noise) into a delay line; the
+//!    controller sees the measurement from `delay_periods` periods earlier;
+//! 3. the reference is sampled at `t`; the controller computes the torque;
+//! 4. the row for `t` is emitted (state at `t`, reference at `t`, torque applied over
+//!    `[t, t + dt)`);
+//! 5. the plant integrates `dt` with that torque held (RK4, `substeps` sub-steps).
+//!
+//! Everything is deterministic: the same scenario and seed give bit-identical rows.
+
+use farc_controller::{
+    Controller, FarcLaw, FarcParams, PdController, PdParams, RefSample, Trajectory,
+    TrajectoryConfig,
+};
+use nalgebra::DMatrix;
+use plant_sim::{ArmParams, Mode, Plant};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+
+/// Which model the plant runs over time.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Schedule {
+    /// Fixed base with gravity throughout.
+    Ground,
+    /// Free-floating throughout, base starting at rest.
+    Space,
+    /// Ground until `switch_at` [s], then free-floating (launch to orbit).
+    GroundThenSpace { switch_at: f64 },
+}
+
+impl Schedule {
+    pub fn mode_at(&self, t: f64) -> Mode {
+        match *self {
+            Schedule::Ground => Mode::Ground,
+            Schedule::Space => Mode::Space,
+            Schedule::GroundThenSpace { switch_at } if t >= switch_at => Mode::Space,
+            Schedule::GroundThenSpace { .. } => Mode::Ground,
+        }
+    }
+
+    pub fn name(&self) -> String {
+        match self {
+            Schedule::Ground => "ground".into(),
+            Schedule::Space => "space".into(),
+            Schedule::GroundThenSpace { switch_at } => format!("switch@{switch_at}s"),
+        }
+    }
+}
+
+/// Measurement noise: zero-mean Gaussian on what the controller sees.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Noise {
+    /// Standard deviation on each joint angle [rad].
+    pub q_std: f64,
+    /// Standard deviation on each joint rate [rad/s].
+    pub qd_std: f64,
+    pub seed: u64,
+}
+
+/// The controller to run.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ControllerSpec {
+    Farc(Box<FarcParams>),
+    Pd(PdParams),
+}
+
+impl ControllerSpec {
+    pub fn build(&self) -> anyhow::Result<Controller> {
+        Ok(match self {
+            ControllerSpec::Farc(p) => Controller::Farc(Box::new(FarcLaw::new((**p).clone())?)),
+            ControllerSpec::Pd(p) => Controller::Pd(Box::new(PdController::new(p.clone())?)),
+        })
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            ControllerSpec::Farc(_) => "farc",
+            ControllerSpec::Pd(_) => "pd",
+        }
+    }
+}
+
+/// One closed-loop experiment.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    /// Simulated time [s]. Paper: 10.
+    pub duration: f64,
+    /// Control rate [Hz]. Default 1000.
+    pub rate_hz: f64,
+    /// RK4 sub-steps per control period. Default 1.
+    pub substeps: u32,
+    pub schedule: Schedule,
+    /// Added to `q_ref(0)` to get the initial joint angles [rad]; the initial rates are
+    /// `qd_ref(0)`. Zero = start on the reference (the paper's setting).
+    pub initial_error: Vec<f64>,
+    pub noise: Option<Noise>,
+    /// Whole control periods between measurement and use (transport delay).
+    pub delay_periods: usize,
+    pub arm: ArmParams,
+    pub trajectory: TrajectoryConfig,
+    /// Compare the fuzzy estimates with the plant's true U(x), W(x) (costs a few solves per
+    /// period).
+    pub analyze_approximation: bool,
+}
+
+impl Scenario {
+    /// The paper's Section 5 setting: 10 s, 1 kHz, Table 1 arm, Table 2 circle, on the
+    /// reference, no noise, no delay.
+    pub fn paper(schedule: Schedule) -> Self {
+        Scenario {
+            duration: 10.0,
+            rate_hz: 1000.0,
+            substeps: 1,
+            schedule,
+            initial_error: vec![0.0; 2],
+            noise: None,
+            delay_periods: 0,
+            arm: ArmParams::paper(),
+            trajectory: TrajectoryConfig::default(),
+            analyze_approximation: false,
+        }
+    }
+
+    pub fn dt(&self) -> f64 {
+        1.0 / self.rate_hz
+    }
+
+    pub fn periods(&self) -> usize {
+        (self.duration * self.rate_hz).round() as usize
+    }
+}
+
+/// One row of the time series, at control period start `t`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    pub t: f64,
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    pub q_ref: Vec<f64>,
+    pub qd_ref: Vec<f64>,
+    /// Torque applied over `[t, t + dt)` [N m].
+    pub tau: Vec<f64>,
+    /// End effector in the arm's base frame [m].
+    pub ee: [f64; 2],
+    /// Its reference (forward kinematics of `q_ref`) [m].
+    pub ee_ref: [f64; 2],
+    /// Base pose `[x0, y0, theta0]` in the inertial frame (constant on the ground).
+    pub base: [f64; 3],
+    pub mode: Mode,
+    /// FARC: `delta`, the robust gain `s`, and the largest absolute adaptive estimate.
+    /// PD: zeros.
+    pub delta: f64,
+    pub s: f64,
+    pub adaptive_max: f64,
+}
+
+impl Row {
+    pub fn task_error(&self) -> f64 {
+        (self.ee[0] - self.ee_ref[0]).hypot(self.ee[1] - self.ee_ref[1])
+    }
+}
+
+/// How the fuzzy estimates compare with the plant's true U(x), W(x) over a run.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ApproxStats {
+    /// RMS over time of |U_hat - U| and of |U| [rad/s^2].
+    pub u_err_rms: f64,
+    pub u_rms: f64,
+    /// RMS over time of ||W_hat - W||_F and of ||W||_F.
+    pub w_err_rms: f64,
+    pub w_rms: f64,
+    /// RMS of ||W_hat||_F.
+    pub w_hat_rms: f64,
+    samples: usize,
+}
+
+impl ApproxStats {
+    fn add(&mut self, u: &[f64], u_hat: &[f64], w: &DMatrix<f64>, w_hat: &DMatrix<f64>) {
+        let du: f64 = u.iter().zip(u_hat).map(|(a, b)| (a - b).powi(2)).sum();
+        self.u_err_rms += du;
+        self.u_rms += u.iter().map(|a| a * a).sum::<f64>();
+        self.w_err_rms += (w - w_hat).norm_squared();
+        self.w_rms += w.norm_squared();
+        self.w_hat_rms += w_hat.norm_squared();
+        self.samples += 1;
+    }
+
+    fn finish(mut self) -> Self {
+        let k = self.samples.max(1) as f64;
+        for v in [
+            &mut self.u_err_rms,
+            &mut self.u_rms,
+            &mut self.w_err_rms,
+            &mut self.w_rms,
+            &mut self.w_hat_rms,
+        ] {
+            *v = (*v / k).sqrt();
+        }
+        self
+    }
+}
+
+/// Why a run stopped early.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Divergence {
+    pub t: f64,
+    pub reason: String,
+}
+
+/// Outcome of a run: the summary is always filled; rows only by [`run`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSummary {
+    pub n: usize,
+    /// Periods simulated.
+    pub periods: usize,
+    pub diverged: Option<Divergence>,
+    /// Approximation quality (if requested, FARC only).
+    pub approx: Option<ApproxStats>,
+    /// Smallest delta and largest adaptive estimate seen (FARC).
+    pub delta_min: f64,
+    pub adaptive_max: f64,
+    /// FARC: delta at the end.
+    pub delta_end: f64,
+    /// FARC: first time delta was <= 0 (the printed law's robust-term denominator can
+    /// then vanish), if it happened.
+    pub delta_nonpositive_at: Option<f64>,
+    /// Peak |tau| over the whole run, per joint [N m].
+    pub tau_peak: Vec<f64>,
+}
+
+/// Divergence thresholds: beyond these the run is declared diverged and stopped.
+const MAX_TASK_ERROR_M: f64 = 1.0;
+const MAX_RATE_RAD_S: f64 = 100.0;
+
+/// Run the scenario, calling `visit` with every row. Returns the summary.
+pub fn run_with(
+    scenario: &Scenario,
+    spec: &ControllerSpec,
+    mut visit: impl FnMut(&Row),
+) -> anyhow::Result<RunSummary> {
+    let mut controller = spec.build()?;
+    let n = scenario.arm.n();
+    anyhow::ensure!(
+        controller.n() == n,
+        "controller has {} joints, arm has {n}",
+        controller.n()
+    );
+    scenario.trajectory.validate(n)?;
+    anyhow::ensure!(
+        scenario.initial_error.len() == n,
+        "initial_error needs {n} values"
+    );
+    anyhow::ensure!(
+        scenario.rate_hz > 0.0 && scenario.duration > 0.0,
+        "rate and duration must be > 0"
+    );
+    let dt = scenario.dt();
+    let mut plant = Plant::new(scenario.arm.clone(), scenario.schedule.mode_at(0.0))?;
+    let mut reference = RefSample::zeros(n);
+    scenario.trajectory.sample(0.0, &mut reference);
+    let q0: Vec<f64> = reference
+        .q
+        .iter()
+        .zip(&scenario.initial_error)
+        .map(|(a, b)| a + b)
+        .collect();
+    plant.reset(&q0, &reference.qd)?;
+
+    let mut rng = ChaCha8Rng::seed_from_u64(scenario.noise.map_or(0, |n| n.seed));
+    let noise = scenario.noise.map(|n| {
+        (
+            Normal::new(0.0, n.q_std).unwrap(),
+            Normal::new(0.0, n.qd_std).unwrap(),
+        )
+    });
+    // Delay line of measurements (q, qd), oldest first; capacity delay + 1.
+    let depth = scenario.delay_periods + 1;
+    let mut line: Vec<(Vec<f64>, Vec<f64>)> = vec![(q0.clone(), reference.qd.clone()); depth];
+    let mut head = 0usize;
+
+    let mut row = Row {
+        t: 0.0,
+        q: vec![0.0; n],
+        qd: vec![0.0; n],
+        q_ref: vec![0.0; n],
+        qd_ref: vec![0.0; n],
+        tau: vec![0.0; n],
+        ee: [0.0; 2],
+        ee_ref: [0.0; 2],
+        base: [0.0; 3],
+        mode: plant.mode(),
+        delta: 0.0,
+        s: 0.0,
+        adaptive_max: 0.0,
+    };
+    let mut summary = RunSummary {
+        n,
+        periods: 0,
+        diverged: None,
+        approx: None,
+        delta_min: f64::INFINITY,
+        adaptive_max: 0.0,
+        delta_end: f64::NAN,
+        delta_nonpositive_at: None,
+        tau_peak: vec![0.0; n],
+    };
+    let mut approx = ApproxStats::default();
+    let mut u_true = vec![0.0; n];
+    let mut w_true = DMatrix::zeros(n, n);
+    let link_lengths: Vec<f64> = scenario.arm.links.iter().map(|l| l.length()).collect();
+
+    for k in 0..scenario.periods() {
+        let t = k as f64 * dt;
+        let mode = scenario.schedule.mode_at(t);
+        if mode != plant.mode() {
+            plant.set_mode(mode);
+        }
+        // Measure into the delay line.
+        {
+            let slot = &mut line[head];
+            slot.0.copy_from_slice(plant.q());
+            slot.1.copy_from_slice(plant.qd());
+            if let Some((nq, nqd)) = &noise {
+                slot.0.iter_mut().for_each(|v| *v += nq.sample(&mut rng));
+                slot.1.iter_mut().for_each(|v| *v += nqd.sample(&mut rng));
+            }
+            head = (head + 1) % depth;
+        }
+        // The oldest entry is the one `delay` periods back (for k < delay, the initial state).
+        let (q_meas, qd_meas) = &line[head % depth];
+
+        scenario.trajectory.sample(t, &mut reference);
+        if let Err(e) = controller.step(q_meas, qd_meas, &reference, dt, &mut row.tau) {
+            summary.diverged = Some(Divergence {
+                t,
+                reason: format!("controller: {e}"),
+            });
+            break;
+        }
+        row.t = t;
+        row.q.copy_from_slice(plant.q());
+        row.qd.copy_from_slice(plant.qd());
+        row.q_ref.copy_from_slice(&reference.q);
+        row.qd_ref.copy_from_slice(&reference.qd);
+        row.ee = plant.end_effector_in_base();
+        row.ee_ref = farc_controller::trajectory::planar_fk(&link_lengths, &reference.q);
+        row.base = plant.base_pose();
+        row.mode = plant.mode();
+        if let Controller::Farc(law) = &controller {
+            let terms = law.terms();
+            row.delta = terms.delta;
+            row.s = terms.s;
+            row.adaptive_max = law.state().max_abs();
+            summary.delta_min = summary.delta_min.min(law.state().delta);
+            summary.adaptive_max = summary.adaptive_max.max(row.adaptive_max);
+            summary.delta_end = law.state().delta;
+            if summary.delta_nonpositive_at.is_none() && law.state().delta <= 0.0 {
+                summary.delta_nonpositive_at = Some(t);
+            }
+            if scenario.analyze_approximation {
+                plant.true_u_w(&mut u_true, &mut w_true)?;
+                approx.add(&u_true, terms.u_hat.as_slice(), &w_true, &terms.w_hat);
+            }
+        }
+        for (p, v) in summary.tau_peak.iter_mut().zip(&row.tau) {
+            *p = p.max(v.abs());
+        }
+        visit(&row);
+        summary.periods = k + 1;
+        if row.task_error() > MAX_TASK_ERROR_M
+            || plant.qd().iter().any(|v| v.abs() > MAX_RATE_RAD_S)
+        {
+            summary.diverged = Some(Divergence {
+                t,
+                reason: format!(
+                    "task error {:.3} m, rates {:?}",
+                    row.task_error(),
+                    plant.qd()
+                ),
+            });
+            break;
+        }
+        if let Err(e) = plant.step(&row.tau, dt, scenario.substeps) {
+            summary.diverged = Some(Divergence {
+                t,
+                reason: format!("plant: {e}"),
+            });
+            break;
+        }
+    }
+    if scenario.analyze_approximation && matches!(spec, ControllerSpec::Farc(_)) {
+        summary.approx = Some(approx.finish());
+    }
+    Ok(summary)
+}
+
+/// Run and keep every row.
+pub fn run(scenario: &Scenario, spec: &ControllerSpec) -> anyhow::Result<(RunSummary, Vec<Row>)> {
+    let mut rows = Vec::with_capacity(scenario.periods());
+    let summary = run_with(scenario, spec, |r| rows.push(r.clone()))?;
+    Ok((summary, rows))
+}

@@ -1,0 +1,360 @@
+//! The reproduction study: every case the paper claims or the project requires, measured,
+//! written as a Markdown report (`farc_offline study`, committed as `docs/results.md`).
+
+use std::fmt::Write as _;
+
+use anyhow::Result;
+use farc_controller::FarcParams;
+
+use crate::cases::Named;
+use crate::metrics::{Metrics, MetricsAcc};
+use crate::runner::{ControllerSpec, Noise, RunSummary, Scenario, Schedule, run_with};
+
+/// Run and accumulate metrics over several windows.
+pub fn measure(
+    scenario: &Scenario,
+    spec: &ControllerSpec,
+    windows: &[(f64, f64)],
+) -> Result<(RunSummary, Vec<Metrics>)> {
+    let n = scenario.arm.n();
+    let mut accs: Vec<MetricsAcc> = windows
+        .iter()
+        .map(|&(a, b)| MetricsAcc::new(n, a, b))
+        .collect();
+    let summary = run_with(scenario, spec, |r| accs.iter_mut().for_each(|a| a.add(r)))?;
+    Ok((summary, accs.iter().map(MetricsAcc::finish).collect()))
+}
+
+fn mm(v: f64) -> String {
+    if v.is_finite() {
+        format!("{:.4}", v * 1e3)
+    } else {
+        "—".into()
+    }
+}
+
+fn verdict(s: &RunSummary) -> String {
+    match &s.diverged {
+        None => "ok".into(),
+        Some(d) => format!("**diverged** at {:.3} s", d.t),
+    }
+}
+
+fn row(out: &mut String, label: &str, s: &RunSummary, m: &Metrics) {
+    let _ = writeln!(
+        out,
+        "| {label} | {} | {} | {} | {} | {} | {:.1} / {:.1} | {} |",
+        mm(m.task_rms),
+        mm(m.task_max),
+        mm(m.joint_rms[0]),
+        mm(m.joint_rms[1]),
+        mm(m.joint_max[0].max(m.joint_max[1])),
+        s.tau_peak[0],
+        s.tau_peak[1],
+        verdict(s)
+    );
+}
+
+const HEADER: &str = "| case | task RMS (mm) | task max (mm) | q1 RMS (mrad) | q2 RMS (mrad) | joint max (mrad) | peak τ1 / τ2 (N·m) | run |\n|---|---|---|---|---|---|---|---|";
+
+/// Largest whole-period delay (0..=max) a controller survives on a model, with the RMS
+/// task error over [2, 10] s at that delay. "Survives" = no divergence in 10 s and RMS
+/// task error below 10 mm.
+pub fn delay_margin(named: Named, schedule: Schedule, max: usize) -> Result<(Option<usize>, f64)> {
+    let mut best = (None, f64::NAN);
+    for d in 0..=max {
+        let mut sc = Scenario::paper(schedule);
+        sc.delay_periods = d;
+        let (s, m) = measure(&sc, &named.spec(None), &[(2.0, 10.0)])?;
+        if s.diverged.is_some() || m[0].task_rms.is_nan() || m[0].task_rms >= 0.01 {
+            break;
+        }
+        best = (Some(d), m[0].task_rms);
+    }
+    Ok(best)
+}
+
+/// Run the whole study and return the report. `long_s` is the length of the long ground
+/// run (900 s = 15 min in the committed report).
+pub fn report(long_s: f64) -> Result<String> {
+    let mut out = String::new();
+    let w = |o: &mut String, s: &str| {
+        let _ = writeln!(o, "{s}");
+    };
+    w(
+        &mut out,
+        "# Results: the paper's simulation, reproduced and tested\n",
+    );
+    w(
+        &mut out,
+        "Produced by `cargo run --release -p closed_loop --bin farc_offline -- study --out docs/results.md` \
+         (deterministic: rerunning gives the same numbers). Arm: Table 1; trajectory: Table 2 circle; \
+         1 kHz control with zero-order hold, RK4 at 1 ms; metrics over t ∈ [2, 10] s unless stated. \
+         Controllers: **FARC (default)** = Table 2 with ε = 0.1 and projections (see `docs/paper-notes.md`); \
+         **FARC (as printed)** = Table 2 exactly; **PD + gravity** = the paper's baseline (kp = 250, kd = 25, \
+         ground G(q) also in orbit); **PD kp=25000 kd=500** = a plain PD with FARC's effective gains β·Λ and β.\n",
+    );
+
+    // A. The paper's cases.
+    w(
+        &mut out,
+        "## 1. The paper's cases (start on the reference, no noise, no delay)\n",
+    );
+    w(&mut out, HEADER);
+    for sched in [Schedule::Ground, Schedule::Space] {
+        for named in Named::ALL {
+            let (s, m) = measure(&Scenario::paper(sched), &named.spec(None), &[(2.0, 10.0)])?;
+            row(
+                &mut out,
+                &format!("{} — {}", named.label(), sched.name()),
+                &s,
+                &m[0],
+            );
+        }
+    }
+    let switch = Schedule::GroundThenSpace { switch_at: 5.0 };
+    for named in Named::ALL {
+        let (s, m) = measure(
+            &Scenario::paper(switch),
+            &named.spec(None),
+            &[(2.0, 5.0), (5.0, 10.0)],
+        )?;
+        row(
+            &mut out,
+            &format!("{} — ground part [2, 5) s of switch at 5 s", named.label()),
+            &s,
+            &m[0],
+        );
+        row(
+            &mut out,
+            &format!("{} — orbit part [5, 10) s after the switch", named.label()),
+            &s,
+            &m[1],
+        );
+    }
+    w(&mut out, "");
+
+    // B. Initial error with a torque limit.
+    w(
+        &mut out,
+        "## 2. Start 0.1 rad off the reference on each joint\n",
+    );
+    w(&mut out, HEADER);
+    for sched in [Schedule::Ground, Schedule::Space] {
+        for (named, lim) in [
+            (Named::Farc, Some(200.0)),
+            (Named::FarcPrinted, Some(200.0)),
+            (Named::FarcPrinted, None),
+            (Named::PdEffective, Some(200.0)),
+        ] {
+            let mut sc = Scenario::paper(sched);
+            sc.initial_error = vec![0.1, 0.1];
+            let (s, m) = measure(&sc, &named.spec(lim), &[(2.0, 10.0)])?;
+            let lim_s = lim.map_or("no limit".to_string(), |l| format!("|τ| ≤ {l} N·m"));
+            row(
+                &mut out,
+                &format!("{}, {lim_s} — {}", named.label(), sched.name()),
+                &s,
+                &m[0],
+            );
+        }
+    }
+    w(&mut out, "");
+
+    // C. Measurement noise.
+    w(
+        &mut out,
+        "## 3. Measurement noise (σ_q = 1e-4 rad, σ_q̇ = 1e-3 rad/s), 60 s, five seeds\n",
+    );
+    w(
+        &mut out,
+        "| case | seed | task RMS [2, 60] s (mm) | task max (mm) | peak τ1 / τ2 (N·m) | max adaptive estimate | run |\n|---|---|---|---|---|---|---|",
+    );
+    for sched in [Schedule::Ground, Schedule::Space] {
+        for named in [Named::Farc, Named::FarcPrinted] {
+            for seed in 0..5 {
+                let mut sc = Scenario::paper(sched);
+                sc.duration = 60.0;
+                sc.noise = Some(Noise {
+                    q_std: 1e-4,
+                    qd_std: 1e-3,
+                    seed,
+                });
+                let (s, m) = measure(&sc, &named.spec(None), &[(2.0, 60.0)])?;
+                let _ = writeln!(
+                    out,
+                    "| {} — {} | {seed} | {} | {} | {:.1} / {:.1} | {:.3} | {} |",
+                    named.label(),
+                    sched.name(),
+                    mm(m[0].task_rms),
+                    mm(m[0].task_max),
+                    s.tau_peak[0],
+                    s.tau_peak[1],
+                    s.adaptive_max,
+                    verdict(&s)
+                );
+            }
+        }
+    }
+    w(&mut out, "");
+
+    // D. Long run.
+    let minutes = long_s / 60.0;
+    w(
+        &mut out,
+        &format!("## 4. A {minutes:.0}-minute ground run\n"),
+    );
+    w(
+        &mut out,
+        "| case | task RMS [2, T] (mm) | task max [2, T] (mm) | task max, last minute (mm) | peak τ1 / τ2 (N·m) | min δ | first t with δ ≤ 0 | max adaptive estimate | run |\n|---|---|---|---|---|---|---|---|---|",
+    );
+    for named in [Named::Farc, Named::FarcPrinted] {
+        let mut sc = Scenario::paper(Schedule::Ground);
+        sc.duration = long_s;
+        let (s, m) = measure(
+            &sc,
+            &named.spec(None),
+            &[(2.0, long_s), (long_s - 60.0, long_s)],
+        )?;
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {:.1} / {:.1} | {:.4} | {} | {:.3} | {} |",
+            named.label(),
+            mm(m[0].task_rms),
+            mm(m[0].task_max),
+            mm(m[1].task_max),
+            s.tau_peak[0],
+            s.tau_peak[1],
+            s.delta_min,
+            s.delta_nonpositive_at
+                .map_or("never".into(), |t| format!("{t:.1} s")),
+            s.adaptive_max,
+            verdict(&s)
+        );
+    }
+    w(&mut out, "");
+
+    // E. Delay margins.
+    w(
+        &mut out,
+        "## 5. Transport delay: the largest whole-period delay each controller survives\n",
+    );
+    w(
+        &mut out,
+        "Delay d = number of 1 ms periods between measurement and use. Survives = no divergence in 10 s and task RMS < 10 mm.\n",
+    );
+    w(
+        &mut out,
+        "| controller | ground: largest d (ms) | task RMS there (mm) | orbit: largest d (ms) | task RMS there (mm) |\n|---|---|---|---|---|",
+    );
+    for named in Named::ALL {
+        let (dg, rg) = delay_margin(named, Schedule::Ground, 15)?;
+        let (ds, rs) = delay_margin(named, Schedule::Space, 15)?;
+        let f = |d: Option<usize>| d.map_or("none".into(), |d| d.to_string());
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {} |",
+            named.label(),
+            f(dg),
+            mm(rg),
+            f(ds),
+            mm(rs)
+        );
+    }
+    w(&mut out, "");
+
+    // F. What the approximator learns, and what carries the tracking.
+    w(
+        &mut out,
+        "## 6. Does the fuzzy approximator learn? What carries the tracking?\n",
+    );
+    w(
+        &mut out,
+        "RMS over the 10 s run of the estimation errors against the plant's true U(x) and W(x) (ground: W = M⁻¹; orbit: \
+         the arm block of M_s⁻¹). A relative error near 1 means the estimate explains nothing.\n",
+    );
+    w(
+        &mut out,
+        "| controller — model | RMS ‖U‖ (rad/s²) | RMS ‖Û − U‖ | relative | RMS ‖W‖_F | RMS ‖Ŵ‖_F | RMS ‖Ŵ − W‖_F | relative |\n|---|---|---|---|---|---|---|---|",
+    );
+    for sched in [Schedule::Ground, Schedule::Space] {
+        for named in [Named::Farc, Named::FarcPrinted] {
+            let mut sc = Scenario::paper(sched);
+            sc.analyze_approximation = true;
+            let (s, _) = measure(&sc, &named.spec(None), &[])?;
+            let a = s.approx.unwrap_or_default();
+            let _ = writeln!(
+                out,
+                "| {} — {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2e} | {:.3} | {:.3} |",
+                named.label(),
+                sched.name(),
+                a.u_rms,
+                a.u_err_rms,
+                a.u_err_rms / a.u_rms,
+                a.w_rms,
+                a.w_hat_rms,
+                a.w_err_rms,
+                a.w_err_rms / a.w_rms
+            );
+        }
+    }
+    w(&mut out, "");
+    w(
+        &mut out,
+        "### Ablation: what each term of the law contributes (task RMS over [2, 10] s, mm)\n",
+    );
+    w(
+        &mut out,
+        "| variant | ground | orbit | ground, 2 ms delay | orbit, 2 ms delay |\n|---|---|---|---|---|",
+    );
+    let variants: Vec<(&str, ControllerSpec)> = vec![
+        ("FARC as printed (Table 2)", Named::FarcPrinted.spec(None)),
+        ("… without τ_r (η0 = 0: robust gains stay 0)", {
+            let mut p = FarcParams::paper_as_printed(2);
+            p.eta0 = 0.0;
+            ControllerSpec::Farc(Box::new(p))
+        }),
+        ("… without Û (λ_u = 0)", {
+            let mut p = FarcParams::paper_as_printed(2);
+            p.lambda_u = 0.0;
+            ControllerSpec::Farc(Box::new(p))
+        }),
+        ("… without τ_r and Û", {
+            let mut p = FarcParams::paper_as_printed(2);
+            p.lambda_u = 0.0;
+            p.eta0 = 0.0;
+            ControllerSpec::Farc(Box::new(p))
+        }),
+        ("… with ε = 0.1 only", {
+            let mut p = FarcParams::paper_as_printed(2);
+            p.epsilon = 0.1;
+            ControllerSpec::Farc(Box::new(p))
+        }),
+        ("FARC (default)", Named::Farc.spec(None)),
+        (
+            "PD kp = β·Λ = 25000, kd = β = 500, no model",
+            Named::PdEffective.spec(None),
+        ),
+    ];
+    for (label, spec) in &variants {
+        let mut cells = Vec::new();
+        for (sched, d) in [
+            (Schedule::Ground, 0),
+            (Schedule::Space, 0),
+            (Schedule::Ground, 2),
+            (Schedule::Space, 2),
+        ] {
+            let mut sc = Scenario::paper(sched);
+            sc.delay_periods = d;
+            let (s, m) = measure(&sc, spec, &[(2.0, 10.0)])?;
+            cells.push(if s.diverged.is_some() {
+                "diverged".to_string()
+            } else {
+                mm(m[0].task_rms)
+            });
+        }
+        let _ = writeln!(out, "| {label} | {} |", cells.join(" | "));
+    }
+    w(&mut out, "");
+    Ok(out)
+}
