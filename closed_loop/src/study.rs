@@ -356,5 +356,99 @@ pub fn report(long_s: f64) -> Result<String> {
         let _ = writeln!(out, "| {label} | {} |", cells.join(" | "));
     }
     w(&mut out, "");
+
+    // G. Which robustness change buys what.
+    w(
+        &mut out,
+        "## 7. Robustness ablation: each departure from the printed law on its own\n",
+    );
+    w(
+        &mut out,
+        "Noise: σ_q = 1e-4 rad, σ_q̇ = 1e-3 rad/s, 60 s on the ground, seeds 0–4 (failed = diverged or peak |τ| > 1 kN·m). \
+         Long run: the ground run of section 4. Delay: largest survived delay as in section 5.\n",
+    );
+    w(
+        &mut out,
+        "| variant | noise seeds failed | long run: first δ ≤ 0 | long run: peak τ1 / τ2 (N·m) | delay ground / orbit (ms) | task RMS ground / orbit (mm) |\n|---|---|---|---|---|---|",
+    );
+    let printed = FarcParams::paper_as_printed(2);
+    let with = |f: &dyn Fn(&mut FarcParams)| {
+        let mut p = printed.clone();
+        f(&mut p);
+        p
+    };
+    let robust = farc_controller::Robustness::robust();
+    let ablations: Vec<(&str, FarcParams)> = vec![
+        ("as printed", printed.clone()),
+        ("ε = 0.1", with(&|p| p.epsilon = 0.1)),
+        (
+            "δ ≥ 1e-3",
+            with(&|p| p.robustness.delta_min = robust.delta_min),
+        ),
+        (
+            "ε̂ ≤ 10",
+            with(&|p| p.robustness.eps_hat_max = robust.eps_hat_max),
+        ),
+        (
+            "‖θ‖ ≤ 1e3",
+            with(&|p| p.robustness.theta_max = robust.theta_max),
+        ),
+        (
+            "ε = 0.1, δ ≥ 1e-3",
+            with(&|p| {
+                p.epsilon = 0.1;
+                p.robustness.delta_min = robust.delta_min;
+            }),
+        ),
+        ("default (all of them)", FarcParams::paper(2)),
+    ];
+    for (label, params) in &ablations {
+        let spec = ControllerSpec::Farc(Box::new(params.clone()));
+        let mut failed = 0;
+        for seed in 0..5 {
+            let mut sc = Scenario::paper(Schedule::Ground);
+            sc.duration = 60.0;
+            sc.noise = Some(Noise {
+                q_std: 1e-4,
+                qd_std: 1e-3,
+                seed,
+            });
+            let (s, _) = measure(&sc, &spec, &[])?;
+            if s.diverged.is_some() || s.tau_peak.iter().any(|t| *t > 1e3) {
+                failed += 1;
+            }
+        }
+        let mut sc = Scenario::paper(Schedule::Ground);
+        sc.duration = long_s;
+        let (long, _) = measure(&sc, &spec, &[])?;
+        let margin = |sched: Schedule| -> Result<String> {
+            let mut best = "none".to_string();
+            for d in 0..=8 {
+                let mut sc = Scenario::paper(sched);
+                sc.delay_periods = d;
+                let (s, m) = measure(&sc, &spec, &[(2.0, 10.0)])?;
+                if s.diverged.is_some() || m[0].task_rms.is_nan() || m[0].task_rms >= 0.01 {
+                    break;
+                }
+                best = d.to_string();
+            }
+            Ok(best)
+        };
+        let (_, mg) = measure(&Scenario::paper(Schedule::Ground), &spec, &[(2.0, 10.0)])?;
+        let (_, ms) = measure(&Scenario::paper(Schedule::Space), &spec, &[(2.0, 10.0)])?;
+        let _ = writeln!(
+            out,
+            "| {label} | {failed} / 5 | {} | {:.1} / {:.1} | {} / {} | {} / {} |",
+            long.delta_nonpositive_at
+                .map_or("never".into(), |t| format!("{t:.1} s")),
+            long.tau_peak[0],
+            long.tau_peak[1],
+            margin(Schedule::Ground)?,
+            margin(Schedule::Space)?,
+            mm(mg[0].task_rms),
+            mm(ms[0].task_rms),
+        );
+    }
+    w(&mut out, "");
     Ok(out)
 }
