@@ -1,0 +1,114 @@
+//! The `farc_offline` command as a user runs it: the paper job writes its CSV files and
+//! figures and prints the summary; bad input gets a clear error and a non-zero exit.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_farc_offline"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("farc_offline_{name}_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// The main job writes every CSV and figure, and the table shows FARC tracking and PD
+/// failing in orbit.
+#[test]
+fn paper_job_writes_csv_figures_and_summary() {
+    let out = tmp("paper");
+    let o = bin()
+        .args(["paper", "--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8(o.stdout).unwrap();
+    assert!(stdout.contains("| FARC (default) — space |"), "{stdout}");
+    for f in ["farc_ground.csv", "pd_space.csv", "farc_switch.csv"] {
+        let text = std::fs::read_to_string(out.join(f)).unwrap();
+        assert_eq!(
+            text.lines().count(),
+            10_001,
+            "{f}: header + one row per 1 ms period"
+        );
+    }
+    for f in [
+        "fig3_pd_ground.png",
+        "fig4_pd_space.png",
+        "fig5_farc_ground.png",
+        "fig6_farc_space.png",
+        "fig7_errors.png",
+    ] {
+        let bytes = std::fs::read(out.join(f)).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG", "{f}");
+        assert!(
+            bytes.len() > 20_000,
+            "{f} has content ({} bytes)",
+            bytes.len()
+        );
+    }
+}
+
+/// `run` honours its options (noise, delay, limit) and writes the requested CSV.
+#[test]
+fn run_writes_the_requested_csv() {
+    let out = tmp("run");
+    let csv = out.join("x.csv");
+    let o = bin()
+        .args([
+            "run",
+            "--quiet",
+            "--model",
+            "switch",
+            "--switch-at",
+            "0.5",
+            "--controller",
+            "farc",
+        ])
+        .args([
+            "--duration",
+            "1",
+            "--noise-q",
+            "1e-4",
+            "--noise-qd",
+            "1e-3",
+            "--seed",
+            "3",
+        ])
+        .args(["--delay", "1", "--torque-limit", "200", "--plot", "--csv"])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(text.lines().count(), 1001);
+    assert!(text.lines().last().unwrap().contains(",space,"));
+    assert!(out.join("x.png").exists());
+}
+
+/// A broken arm file is rejected with the file name and the offending value.
+#[test]
+fn bad_arm_file_is_a_clear_error() {
+    let out = tmp("bad");
+    let arm = out.join("arm.toml");
+    std::fs::write(
+        &arm,
+        "[base]\nb0 = [0.5, 0.0]\nmass = 40.0\ninertia = -1.0\n[[links]]\na=0.5\nb=0.5\nmass=4.0\ninertia=0.3\n",
+    )
+    .unwrap();
+    let o = bin()
+        .args(["run", "--quiet", "--duration", "0.1", "--arm"])
+        .arg(&arm)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8(o.stderr).unwrap();
+    assert!(
+        err.contains("arm.toml") && err.contains("base.inertia") && err.contains("-1"),
+        "{err}"
+    );
+}

@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# The project's test command (README "Tests"): installs what it needs on a fresh machine
+# (the Python venv with the ros-rclpy wheels and rosbags; cargo fetches the crates), then
+# runs every check. Exits non-zero on the first failure.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+
+step() { printf '\n=== %s\n' "$*"; }
+
+step "Python venv: ros-rclpy (Kilted, Fast DDS), message wheels, rosbags, pytest"
+launch_scripts/setup_python.sh
+
+step "cargo fmt --check"
+cargo fmt --all -- --check
+
+step "cargo clippy (all targets, all features, warnings are errors)"
+cargo clippy --workspace --all-targets --all-features -- -D warnings
+
+step "the pure crates have no middleware, and the controller does not know the plant"
+for crate in plant_sim farc_controller; do
+    deps=$(cargo tree -p "$crate" -e normal --prefix none)
+    if grep -Eq '^(ros2-client|rustdds|tokio|mio) ' <<<"$deps"; then
+        echo "FAIL: $crate depends on middleware:" >&2
+        grep -E '^(ros2-client|rustdds|tokio|mio) ' <<<"$deps" >&2
+        exit 1
+    fi
+done
+if cargo tree -p farc_controller -e normal --prefix none | grep -q '^plant_sim '; then
+    echo "FAIL: farc_controller depends on plant_sim (the law must be model-free)" >&2
+    exit 1
+fi
+cargo test -p plant_sim -p farc_controller --no-default-features
+
+step "Rust tests (workspace, all features)"
+cargo test --workspace --all-features
+
+step "Python tests (rclpy as a real ROS 2 client)"
+# shellcheck source=../launch_scripts/python_env.sh
+source launch_scripts/python_env.sh
+python -m pytest tests/python -q
