@@ -1,0 +1,1 @@
+//! ROS 2 command-line arguments and parameter files (being written).

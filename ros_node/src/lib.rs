@@ -1,0 +1,10 @@
+//! The ROS 2 node shell shared by the `plant_sim` and `farc_controller` nodes. Everything
+//! here is middleware plumbing; the maths lives in the pure crates.
+//!
+//! - [`args`]: ROS 2 command-line conventions (`--ros-args -p`, `--params-file`, `-r`) and
+//!   parameter files.
+//! - [`params`]: declared parameters with descriptors, served over the `rcl_interfaces`
+//!   services.
+
+pub mod args;
+pub mod params;

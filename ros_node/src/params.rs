@@ -1,0 +1,1 @@
+//! Declared parameters served over rcl_interfaces (being written).
