@@ -5,6 +5,10 @@
 //!   parameter files.
 //! - [`params`]: declared parameters with descriptors, served over the `rcl_interfaces`
 //!   services.
+//! - [`joints`]: JointState matched by joint name, command checks, throttled warnings.
+//! - [`timing`]: absolute-deadline loop timer with overrun and periodicity statistics.
 
 pub mod args;
+pub mod joints;
 pub mod params;
+pub mod timing;
