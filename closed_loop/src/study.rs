@@ -161,6 +161,36 @@ pub fn report(long_s: f64) -> Result<String> {
     }
     w(&mut out, "");
 
+    w(
+        &mut out,
+        "Anti-windup (`freeze_when_saturated`, default on): the same start with tighter limits.\n",
+    );
+    w(
+        &mut out,
+        "| limit (N·m) | model | freeze | task RMS (mm) | task max (mm) | max adaptive estimate |\n|---|---|---|---|---|---|",
+    );
+    for lim in [200.0, 50.0] {
+        for sched in [Schedule::Ground, Schedule::Space] {
+            for freeze in [false, true] {
+                let mut p = FarcParams::paper(2);
+                p.torque_limit = vec![lim; 2];
+                p.robustness.freeze_when_saturated = freeze;
+                let mut sc = Scenario::paper(sched);
+                sc.initial_error = vec![0.1, 0.1];
+                let (s, m) = measure(&sc, &ControllerSpec::Farc(Box::new(p)), &[(2.0, 10.0)])?;
+                let _ = writeln!(
+                    out,
+                    "| {lim} | {} | {freeze} | {} | {} | {:.2} |",
+                    sched.name(),
+                    mm(m[0].task_rms),
+                    mm(m[0].task_max),
+                    s.adaptive_max
+                );
+            }
+        }
+    }
+    w(&mut out, "");
+
     // C. Measurement noise.
     w(
         &mut out,

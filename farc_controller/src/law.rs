@@ -414,6 +414,33 @@ impl FarcLaw {
         Ok(())
     }
 
+    /// Change gains, limits and robustness at run time, keeping the adaptive state. The
+    /// fuzzy systems, the joint count and `delta0` must stay as they are (they shape or
+    /// seed the adaptive state); changing them is an error and changes nothing.
+    pub fn set_params(&mut self, params: FarcParams) -> Result<(), ConfigError> {
+        params.validate()?;
+        if params.n() != self.n() {
+            return Err(ConfigError::invalid(
+                "alpha",
+                "the joint count cannot change at run time",
+            ));
+        }
+        if params.fuzzy_u != self.params.fuzzy_u || params.fuzzy_w != self.params.fuzzy_w {
+            return Err(ConfigError::invalid(
+                "fuzzy",
+                "the fuzzy systems cannot change at run time",
+            ));
+        }
+        if params.delta0 != self.params.delta0 {
+            return Err(ConfigError::invalid(
+                "delta0",
+                "delta(0) only matters at start-up",
+            ));
+        }
+        self.params = params;
+        Ok(())
+    }
+
     /// One control period: compute the torque from the measured `q`, `qd` and the
     /// reference, then integrate the adaptive laws over `dt` [s].
     ///

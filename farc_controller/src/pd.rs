@@ -220,6 +220,19 @@ impl PdController {
         &self.params
     }
 
+    /// Replace the parameters at run time (validated; same joint count).
+    pub fn set_params(&mut self, params: PdParams) -> Result<(), ConfigError> {
+        params.validate()?;
+        if params.n() != self.n() {
+            return Err(ConfigError::invalid(
+                "kp",
+                "the joint count cannot change at run time",
+            ));
+        }
+        self.params = params;
+        Ok(())
+    }
+
     /// Turn the gravity term on or off (the node's `gravity_mode` for the PD baseline).
     pub fn set_gravity_compensation(&mut self, on: bool) {
         self.params.gravity_compensation = on;

@@ -94,6 +94,16 @@ pub const MONITOR_READER: Qos = Qos {
     reason: "best effort so it matches reliable and best-effort writers; depth 10 to absorb bursts when the reader polls slower than the writer",
 };
 
+/// Our reader in lockstep simulation (`plant_sim` with `lockstep = true`, the controller
+/// with `use_sim_time = true`), where every sample must arrive: each one advances the
+/// simulation by exactly one period.
+pub const LOCKSTEP_READER: Qos = Qos {
+    reliability: Reliability::Reliable,
+    durability: Durability::Volatile,
+    depth: 100,
+    reason: "reliable because a lost sample would stall or skip a lockstep period (the writers are ours and reliable); depth 100 to absorb bursts",
+};
+
 /// Our writer of `/clock`.
 pub const CLOCK_WRITER: Qos = Qos {
     reliability: Reliability::Reliable,
@@ -223,8 +233,8 @@ topic!(
 
 topic!(
     /// `/farc_controller/tracking_error` ([`JointState`]): `position` =
-    /// e = q − q_ref (rad), `velocity` = ė = q̇ − qd_ref (rad/s), `effort`
-    /// empty.
+    /// e = q_ref − q (rad), `velocity` = ė = qd_ref − q̇ (rad/s), as the paper's
+    /// Eq. (12); `effort` empty.
     TrackingErrorTopic, TRACKING_ERROR, JointState, "farc_controller", "tools, tests",
     RELIABLE_WRITER, MONITOR_READER
 );
