@@ -1,0 +1,180 @@
+//! Invariant: the per-period hot path of the controllers allocates nothing on the heap.
+//! After construction (and, for FARC, one warm-up step), `FarcLaw::step`, `PdController::step`
+//! and `Trajectory::sample` of the Table 2 circle make zero calls to the global allocator
+//! (alloc, alloc_zeroed or realloc) over 1000 consecutive calls.
+//!
+//! A counting `#[global_allocator]` wraps the system allocator and counts only while a
+//! thread-local window is open on the calling thread, so the test harness's own
+//! allocations (other test threads, output capture) are not counted.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::hint::black_box;
+
+use farc_controller::{
+    Circle, FarcLaw, FarcParams, PdController, PdParams, RefSample, Trajectory, TrajectoryConfig,
+};
+
+struct CountingAlloc;
+
+thread_local! {
+    /// Whether this thread is inside a counting window.
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+    /// Allocations seen on this thread inside windows.
+    static COUNT: Cell<u64> = const { Cell::new(0) };
+}
+
+fn note_allocation() {
+    // `try_with`: the allocator may run while thread-locals are being torn down.
+    let _ = COUNTING.try_with(|on| {
+        if on.get() {
+            let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+        }
+    });
+}
+
+// SAFETY: every call is forwarded unchanged to `System`; the counters are const-initialized
+// thread-locals without destructors, whose access never allocates.
+unsafe impl GlobalAlloc for CountingAlloc {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        note_allocation();
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        note_allocation();
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        note_allocation();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: CountingAlloc = CountingAlloc;
+
+/// Run `f` with counting on for this thread; returns the number of allocations it made.
+fn allocations_in(f: impl FnOnce()) -> u64 {
+    COUNT.with(|c| c.set(0));
+    COUNTING.with(|on| on.set(true));
+    f();
+    COUNTING.with(|on| on.set(false));
+    COUNT.with(|c| c.get())
+}
+
+const STEPS: usize = 1000;
+const DT: f64 = 1e-3;
+
+/// A measured state near the reference: the reference plus a small, varying error.
+fn measured(r: &RefSample, k: usize, q: &mut [f64], qd: &mut [f64]) {
+    let e = 0.01 * (k as f64 * 0.37).sin();
+    for i in 0..q.len() {
+        q[i] = r.q[i] + e;
+        qd[i] = r.qd[i] - 2.0 * e;
+    }
+}
+
+#[test]
+fn the_counter_sees_an_allocation() {
+    // Guards against a counter that never counts (the tests below would then pass vacuously).
+    let n = allocations_in(|| {
+        black_box(Vec::<u64>::with_capacity(black_box(16)));
+    });
+    assert_eq!(n, 1);
+}
+
+#[test]
+fn farc_step_allocates_nothing() {
+    for params in [
+        FarcParams::paper(2),
+        FarcParams::paper_as_printed(2),
+        FarcParams::table2(2),
+    ] {
+        let circle = Circle::default();
+        let mut law = FarcLaw::new(params).unwrap();
+        let mut r = RefSample::zeros(2);
+        let (mut q, mut qd) = ([0.0; 2], [0.0; 2]);
+        circle.sample(0.0, &mut r);
+        measured(&r, 0, &mut q, &mut qd);
+        law.step(&q, &qd, &r, DT).unwrap(); // warm-up step, outside the window
+        let n = allocations_in(|| {
+            for k in 1..=STEPS {
+                circle.sample(k as f64 * DT, &mut r);
+                measured(&r, k, &mut q, &mut qd);
+                let t = law.step(&q, &qd, &r, DT).unwrap();
+                black_box(t.tau[0]);
+            }
+        });
+        assert_eq!(n, 0, "FarcLaw::step allocated {n} times in {STEPS} steps");
+        assert!(law.state().max_abs() > 0.0, "the law did adapt");
+    }
+}
+
+#[test]
+fn farc_step_allocates_nothing_for_three_joints() {
+    let mut law = FarcLaw::new(FarcParams::paper(3)).unwrap();
+    let mut r = RefSample::zeros(3);
+    let (mut q, mut qd) = ([0.0; 3], [0.0; 3]);
+    let at = |k: usize, r: &mut RefSample| {
+        let t = k as f64 * DT;
+        for i in 0..3 {
+            r.q[i] = 0.3 * (t + i as f64).sin();
+            r.qd[i] = 0.3 * (t + i as f64).cos();
+            r.qdd[i] = -r.q[i];
+        }
+    };
+    at(0, &mut r);
+    measured(&r, 0, &mut q, &mut qd);
+    law.step(&q, &qd, &r, DT).unwrap();
+    let n = allocations_in(|| {
+        for k in 1..=STEPS {
+            at(k, &mut r);
+            measured(&r, k, &mut q, &mut qd);
+            black_box(law.step(&q, &qd, &r, DT).unwrap().tau[0]);
+        }
+    });
+    assert_eq!(n, 0, "FarcLaw::step (n = 3) allocated {n} times");
+}
+
+#[test]
+fn pd_step_allocates_nothing() {
+    let circle = Circle::default();
+    let mut pd = PdController::new(PdParams::paper()).unwrap();
+    let mut r = RefSample::zeros(2);
+    let (mut q, mut qd) = ([0.0; 2], [0.0; 2]);
+    let n = allocations_in(|| {
+        for k in 0..STEPS {
+            circle.sample(k as f64 * DT, &mut r);
+            measured(&r, k, &mut q, &mut qd);
+            let t = pd.step(&q, &qd, &r).unwrap();
+            black_box(t.tau[0]);
+        }
+    });
+    assert_eq!(
+        n, 0,
+        "PdController::step allocated {n} times in {STEPS} steps"
+    );
+}
+
+#[test]
+fn circle_sample_allocates_nothing() {
+    let circle = Circle::default();
+    let config = TrajectoryConfig::default();
+    let mut r = RefSample::zeros(2);
+    let n = allocations_in(|| {
+        for k in 0..STEPS {
+            let t = k as f64 * DT;
+            circle.sample(t, &mut r);
+            black_box(r.q[0]);
+            config.sample(t, &mut r);
+            black_box(r.qdd[1]);
+        }
+    });
+    assert_eq!(
+        n, 0,
+        "Trajectory::sample allocated {n} times in {STEPS} calls"
+    );
+}
