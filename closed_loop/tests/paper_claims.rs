@@ -316,3 +316,15 @@ fn three_link_arm_tracks() {
         );
     }
 }
+
+/// Claim: the plant node's default initial state is the start of the Table 2 circle, so a
+/// default run starts on the reference.
+#[test]
+fn plant_default_start_is_the_circle_start() {
+    let mut r = RefSample::zeros(2);
+    TrajectoryConfig::default().sample(0.0, &mut r);
+    for i in 0..2 {
+        assert!((r.q[i] - plant_sim::PAPER_CIRCLE_START_Q[i]).abs() < 1e-12);
+        assert!((r.qd[i] - plant_sim::PAPER_CIRCLE_START_QD[i]).abs() < 1e-12);
+    }
+}

@@ -12,5 +12,7 @@ pub mod params;
 pub mod plant;
 
 pub use model::{ArmModel, BASE_DOF, Workspace};
-pub use params::{ArmParams, BaseParams, LinkParams, ParamsError};
+pub use params::{
+    ArmParams, BaseParams, LinkParams, PAPER_CIRCLE_START_Q, PAPER_CIRCLE_START_QD, ParamsError,
+};
 pub use plant::{Mode, Plant, PlantError, PlantState};

@@ -17,6 +17,15 @@ use thiserror::Error;
 /// mistyped config from allocating absurd workspaces.
 pub const MAX_LINKS: usize = 16;
 
+/// Joint angles [rad] at the start (t = 0) of the paper's Table 2 circle for Table 1's arm
+/// (inverse kinematics, elbow-positive branch): the plant node's default initial state, so
+/// that a run starts on the reference. Checked against the trajectory generator in
+/// `closed_loop`'s tests.
+pub const PAPER_CIRCLE_START_Q: [f64; 2] = [-0.9581921787462743, 1.9163843574925483];
+
+/// Joint rates [rad/s] at the start of the Table 2 circle (see [`PAPER_CIRCLE_START_Q`]).
+pub const PAPER_CIRCLE_START_QD: [f64; 2] = [0.40977295481605996, 0.0];
+
 /// Errors from loading or validating arm parameters.
 #[derive(Debug, Clone, Error, PartialEq)]
 pub enum ParamsError {

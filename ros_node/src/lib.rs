@@ -6,9 +6,12 @@
 //! - [`params`]: declared parameters with descriptors, served over the `rcl_interfaces`
 //!   services.
 //! - [`joints`]: JointState matched by joint name, command checks, throttled warnings.
+//! - [`topic`]: publishers and subscriptions of the project's topics with their QoS.
 //! - [`timing`]: absolute-deadline loop timer with overrun and periodicity statistics.
 
 pub mod args;
+pub mod discovery;
 pub mod joints;
 pub mod params;
 pub mod timing;
+pub mod topic;

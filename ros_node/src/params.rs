@@ -1,1 +1,1502 @@
-//! Declared parameters served over rcl_interfaces (being written).
+//! Declared parameters with full descriptors, served over the six `rcl_interfaces`
+//! parameter services, with `/parameter_events`.
+//!
+//! ros2-client's built-in parameter services answer `describe_parameters` with
+//! `"(description missing, not implemented)"`, no ranges and no read-only flag. This module
+//! replaces them: the node is created with `NodeOptions::start_parameter_services(false)` and
+//! a [`ParameterServer`] serves, under `/<fully-qualified-node>/`,
+//!
+//! | service | type | answer |
+//! |---|---|---|
+//! | `list_parameters` | `rcl_interfaces/srv/ListParameters` | names by prefix and depth, as rclcpp |
+//! | `get_parameters` | `rcl_interfaces/srv/GetParameters` | one value per name; `NOT_SET` for an unknown name |
+//! | `get_parameter_types` | `rcl_interfaces/srv/GetParameterTypes` | one type per name; `NOT_SET` (0) for an unknown name |
+//! | `describe_parameters` | `rcl_interfaces/srv/DescribeParameters` | the declared descriptor; for an unknown name an empty descriptor carrying only the name |
+//! | `set_parameters` | `rcl_interfaces/srv/SetParameters` | each parameter its own transaction (some may succeed) |
+//! | `set_parameters_atomically` | `rcl_interfaces/srv/SetParametersAtomically` | all or nothing |
+//!
+//! and publishes an `rcl_interfaces/msg/ParameterEvent` on `/parameter_events` for every
+//! accepted set (and one listing every parameter as new when the server is created, as
+//! rclcpp does on declaration).
+//!
+//! Unknown names: rclcpp with its default options (undeclared parameters not allowed)
+//! answers a get, get-types or describe that names *any* undeclared parameter with an
+//! *empty list* for the whole request (`ParameterNotDeclaredException` caught in
+//! `parameter_service.cpp`); rclpy does the same. We answer per name instead (what rclcpp
+//! does with `allow_undeclared_parameters`), so that the answer stays index-aligned with
+//! the request and the known names still get their values.
+//!
+//! Rules of a run-time set, checked in this order before the node's own validator
+//! (each rejection names the parameter and the offending value; a rejection changes
+//! nothing):
+//! 1. the name is declared (`parameter 'x' is not declared`);
+//! 2. the parameter is not read-only (`parameter 'rate_hz' is read-only (set at start-up
+//!    only)`); read-only parameters take their value from the declaration or the start-up
+//!    overrides;
+//! 3. the value has the declared type: no dynamic typing, so a parameter can be neither
+//!    retyped nor undeclared (set to `NOT_SET`);
+//! 4. the value lies within the declared range (as rclcpp's
+//!    `__check_parameter_value_in_range`: bounds inclusive with a 100-ulp tolerance for
+//!    doubles, value on the `step` grid counted from `from` unless `step` is 0; unlike
+//!    rclcpp, ranges also bind every element of integer and double arrays, and reject
+//!    ±inf and NaN, which rclcpp's tolerance test lets through);
+//! 5. the [`Validator`] accepts it.
+//!
+//! Accepted changes reach the node's own logic through the receiver returned by
+//! [`ParameterServer::new`]; the current values are always in the shared
+//! [`ParameterStore`].
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+
+use futures::stream::{BoxStream, StreamExt};
+use log::{debug, info, warn};
+use msgs::topics::{Durability, Qos, Reliability};
+use ros2_client::builtin_interfaces::Time;
+use ros2_client::parameters::raw;
+use ros2_client::rcl_interfaces::{
+    DescribeParametersRequest, DescribeParametersResponse, GetParameterTypesRequest,
+    GetParameterTypesResponse, GetParametersRequest, GetParametersResponse, ListParametersRequest,
+    ListParametersResponse, ListParametersResult, SetParametersAtomicallyResponse,
+    SetParametersRequest, SetParametersResponse,
+};
+use ros2_client::{
+    MessageTypeName, Name, Node, ParameterValue, Publisher, ReadError, RmwRequestId, Server,
+    ServiceMapping, ServiceTypeName,
+};
+use tokio::sync::mpsc;
+
+/// QoS of the request reader and reply writer of each parameter service.
+pub const SERVICE_QOS: Qos = Qos {
+    reliability: Reliability::Reliable,
+    durability: Durability::Volatile,
+    depth: 1000,
+    reason: "as rclcpp/rclpy parameter services (`qos_profile_parameters`: reliable, volatile, keep last 1000); rclpy's AsyncParameterClient asks reliable + volatile (`qos_profile_services_default`), which this matches, and depth 1000 keeps a burst of requests from being dropped",
+};
+
+/// QoS of our `/parameter_events` writer.
+pub const PARAMETER_EVENTS_QOS: Qos = Qos {
+    reliability: Reliability::Reliable,
+    durability: Durability::Volatile,
+    depth: 1000,
+    reason: "as rclcpp's parameter event publisher (`qos_profile_parameter_events`: reliable, volatile, keep last 1000): matches rclpy's `on_parameter_event` / ParameterEventHandler readers and default readers; volatile because an event is about a change, not a state (get_parameters gives the state)",
+};
+
+/// Absolute name of the parameter events topic.
+pub const PARAMETER_EVENTS_TOPIC: &str = "/parameter_events";
+
+/// A parameter's type, as `rcl_interfaces/msg/ParameterType` without `NOT_SET` (a declared
+/// parameter always has a value).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ParamType {
+    /// `bool`.
+    Bool,
+    /// `int64`.
+    Integer,
+    /// `float64`.
+    Double,
+    /// `string`.
+    String,
+    /// `byte[]`.
+    ByteArray,
+    /// `bool[]`.
+    BoolArray,
+    /// `int64[]`.
+    IntegerArray,
+    /// `float64[]`.
+    DoubleArray,
+    /// `string[]`.
+    StringArray,
+}
+
+impl ParamType {
+    /// The type of `value`; `None` for `NotSet`.
+    pub fn of(value: &ParameterValue) -> Option<Self> {
+        Some(match value {
+            ParameterValue::NotSet => return None,
+            ParameterValue::Boolean(_) => Self::Bool,
+            ParameterValue::Integer(_) => Self::Integer,
+            ParameterValue::Double(_) => Self::Double,
+            ParameterValue::String(_) => Self::String,
+            ParameterValue::ByteArray(_) => Self::ByteArray,
+            ParameterValue::BooleanArray(_) => Self::BoolArray,
+            ParameterValue::IntegerArray(_) => Self::IntegerArray,
+            ParameterValue::DoubleArray(_) => Self::DoubleArray,
+            ParameterValue::StringArray(_) => Self::StringArray,
+        })
+    }
+
+    /// The `rcl_interfaces/msg/ParameterType` constant.
+    pub fn wire(self) -> u8 {
+        match self {
+            Self::Bool => raw::ParameterType::BOOL,
+            Self::Integer => raw::ParameterType::INTEGER,
+            Self::Double => raw::ParameterType::DOUBLE,
+            Self::String => raw::ParameterType::STRING,
+            Self::ByteArray => raw::ParameterType::BYTE_ARRAY,
+            Self::BoolArray => raw::ParameterType::BOOL_ARRAY,
+            Self::IntegerArray => raw::ParameterType::INTEGER_ARRAY,
+            Self::DoubleArray => raw::ParameterType::DOUBLE_ARRAY,
+            Self::StringArray => raw::ParameterType::STRING_ARRAY,
+        }
+    }
+
+    /// rclcpp's name of the type (`rclcpp::to_string(ParameterType)`), e.g. `"double"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Bool => "bool",
+            Self::Integer => "integer",
+            Self::Double => "double",
+            Self::String => "string",
+            Self::ByteArray => "byte_array",
+            Self::BoolArray => "bool_array",
+            Self::IntegerArray => "integer_array",
+            Self::DoubleArray => "double_array",
+            Self::StringArray => "string_array",
+        }
+    }
+}
+
+impl fmt::Display for ParamType {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// rclcpp's name of the type of `value`, `"not set"` for `NotSet`.
+fn type_name(value: &ParameterValue) -> &'static str {
+    ParamType::of(value).map_or("not set", ParamType::name)
+}
+
+/// A `ParameterValue` in the form `ros2 param get` prints it: `true`, `5`, `0.5`, `space`,
+/// `[a, b]`. Doubles always carry a decimal point (`5.0`), so a value's type shows.
+#[derive(Clone, Copy, Debug)]
+pub struct DisplayValue<'a>(pub &'a ParameterValue);
+
+impl fmt::Display for DisplayValue<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fn list<T>(
+            f: &mut fmt::Formatter<'_>,
+            items: &[T],
+            one: impl Fn(&mut fmt::Formatter<'_>, &T) -> fmt::Result,
+        ) -> fmt::Result {
+            f.write_str("[")?;
+            for (i, item) in items.iter().enumerate() {
+                if i > 0 {
+                    f.write_str(", ")?;
+                }
+                one(f, item)?;
+            }
+            f.write_str("]")
+        }
+        match self.0 {
+            ParameterValue::NotSet => f.write_str("(not set)"),
+            ParameterValue::Boolean(b) => write!(f, "{b}"),
+            ParameterValue::Integer(i) => write!(f, "{i}"),
+            ParameterValue::Double(d) => write!(f, "{d:?}"),
+            ParameterValue::String(s) => f.write_str(s),
+            ParameterValue::ByteArray(a) => list(f, a, |f, b| write!(f, "{b}")),
+            ParameterValue::BooleanArray(a) => list(f, a, |f, b| write!(f, "{b}")),
+            ParameterValue::IntegerArray(a) => list(f, a, |f, i| write!(f, "{i}")),
+            ParameterValue::DoubleArray(a) => list(f, a, |f, d| write!(f, "{d:?}")),
+            ParameterValue::StringArray(a) => list(f, a, |f, s| f.write_str(s)),
+        }
+    }
+}
+
+/// Allowed values of a `double` (or each element of a `double_array`) parameter:
+/// `from ≤ v ≤ to`, and if `step > 0`, `v = from + k·step` for an integer `k` (or `v = to`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FloatRange {
+    /// Lower bound, inclusive.
+    pub from: f64,
+    /// Upper bound, inclusive; `≥ from`.
+    pub to: f64,
+    /// Grid spacing from `from`; 0 for any value in the interval.
+    pub step: f64,
+}
+
+/// Allowed values of an `integer` (or each element of an `integer_array`) parameter:
+/// `from ≤ v ≤ to`, and if `step > 0`, `(v − from) mod step = 0` (or `v = to`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct IntRange {
+    /// Lower bound, inclusive.
+    pub from: i64,
+    /// Upper bound, inclusive; `≥ from`.
+    pub to: i64,
+    /// Grid spacing from `from`; 0 for any value in the interval. At most `i64::MAX`.
+    pub step: u64,
+}
+
+/// What `ros2 param describe` shows of a parameter (`rcl_interfaces/msg/ParameterDescriptor`;
+/// `dynamic_typing` is always false: a parameter keeps its declared type).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamDescriptor {
+    /// Parameter name, e.g. `"gain"` or `"controller.gain"` (`.` separates namespaces).
+    pub name: String,
+    /// Declared type; every value must have it.
+    pub param_type: ParamType,
+    /// What the parameter means, with its unit.
+    pub description: String,
+    /// True: the value is fixed at start-up (declaration default or override) and every
+    /// run-time set is rejected.
+    pub read_only: bool,
+    /// Range of a `double` or `double_array` parameter.
+    pub floating_point_range: Option<FloatRange>,
+    /// Range of an `integer` or `integer_array` parameter.
+    pub integer_range: Option<IntRange>,
+    /// Constraints the validator enforces that the fields cannot express, in plain English
+    /// (e.g. `"one of: ground, space"`).
+    pub additional_constraints: String,
+}
+
+impl ParamDescriptor {
+    fn to_wire(&self) -> raw::ParameterDescriptor {
+        raw::ParameterDescriptor {
+            name: self.name.clone(),
+            r#type: self.param_type.wire(),
+            description: self.description.clone(),
+            additional_constraints: self.additional_constraints.clone(),
+            read_only: self.read_only,
+            dynamic_typing: false,
+            floating_point_range: self
+                .floating_point_range
+                .iter()
+                .map(|r| raw::FloatingPointRange {
+                    from_value: r.from,
+                    to_value: r.to,
+                    step: r.step,
+                })
+                .collect(),
+            integer_range: self
+                .integer_range
+                .iter()
+                .map(|r| raw::IntegerRange {
+                    from_value: r.from,
+                    to_value: r.to,
+                    // Checked ≤ i64::MAX at declaration; the wire field is uint64.
+                    step: i64::try_from(r.step).unwrap_or(i64::MAX),
+                })
+                .collect(),
+        }
+    }
+
+    /// The answer for an undeclared name: only the name, type `NOT_SET`, everything else
+    /// empty (rclcpp's default-constructed descriptor with the name filled in).
+    fn unknown_wire(name: &str) -> raw::ParameterDescriptor {
+        raw::ParameterDescriptor {
+            name: name.to_string(),
+            r#type: raw::ParameterType::NOT_SET,
+            description: String::new(),
+            additional_constraints: String::new(),
+            read_only: false,
+            dynamic_typing: false,
+            floating_point_range: vec![],
+            integer_range: vec![],
+        }
+    }
+}
+
+/// A parameter declaration: its descriptor and default value.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamDecl {
+    /// Name, type, description, constraints.
+    pub descriptor: ParamDescriptor,
+    /// Value unless a start-up override gives another; of type `descriptor.param_type`.
+    pub default: ParameterValue,
+}
+
+impl ParamDecl {
+    /// A writable parameter without range, typed by its `default`.
+    ///
+    /// A `NotSet` default is kept as given and rejected by [`ParameterServer::new`] /
+    /// [`ParameterStore::new`] (a declared parameter needs a typed value).
+    pub fn new(name: &str, default: ParameterValue, description: &str) -> Self {
+        ParamDecl {
+            descriptor: ParamDescriptor {
+                name: name.to_string(),
+                param_type: ParamType::of(&default).unwrap_or(ParamType::String),
+                description: description.to_string(),
+                read_only: false,
+                floating_point_range: None,
+                integer_range: None,
+                additional_constraints: String::new(),
+            },
+            default,
+        }
+    }
+
+    /// Make it read-only (fixed at start-up).
+    #[must_use]
+    pub fn read_only(mut self) -> Self {
+        self.descriptor.read_only = true;
+        self
+    }
+
+    /// Restrict a `double` / `double_array` to `[from, to]` on a grid of `step` (0: none).
+    #[must_use]
+    pub fn float_range(mut self, from: f64, to: f64, step: f64) -> Self {
+        self.descriptor.floating_point_range = Some(FloatRange { from, to, step });
+        self
+    }
+
+    /// Restrict an `integer` / `integer_array` to `[from, to]` on a grid of `step` (0: none).
+    #[must_use]
+    pub fn integer_range(mut self, from: i64, to: i64, step: u64) -> Self {
+        self.descriptor.integer_range = Some(IntRange { from, to, step });
+        self
+    }
+
+    /// Describe constraints the validator enforces.
+    #[must_use]
+    pub fn constraints(mut self, text: &str) -> Self {
+        self.descriptor.additional_constraints = text.to_string();
+        self
+    }
+}
+
+/// The node's own check of proposed values, after the built-in ones (declared, writable,
+/// type, range) have passed.
+///
+/// Called with the store (current values) and the proposed `(name, value)` pairs: one pair
+/// per call for `set_parameters`, the whole request for `set_parameters_atomically`, and at
+/// start-up every declared parameter with its start-up value (so defaults are checked too).
+/// `Err(reason)` rejects them all; the reason reaches the client as
+/// `SetParametersResult.reason`. It must not block: it runs inside the service loop.
+pub type Validator =
+    Box<dyn Fn(&ParameterStore, &[(String, ParameterValue)]) -> Result<(), String> + Send + Sync>;
+
+/// A validator that accepts everything the built-in checks accept.
+pub fn accept_all() -> Validator {
+    Box::new(|_, _| Ok(()))
+}
+
+/// Errors of [`ParameterStore::new`] and [`ParameterServer::new`].
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// Two declarations of one name.
+    #[error("parameter '{name}' is declared twice")]
+    DuplicateDeclaration {
+        /// The name.
+        name: String,
+    },
+    /// A declaration contradicts itself (default of another type or out of its range, a
+    /// range on a type it cannot bind, an empty or inverted range).
+    #[error("declaration of parameter '{name}' is invalid: {reason}")]
+    InvalidDeclaration {
+        /// The name.
+        name: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A start-up override (command line, parameter file) or the start-up configuration as
+    /// a whole was rejected: the node must not start.
+    #[error("invalid start-up parameters: {reason}")]
+    InvalidStartup {
+        /// The rejection, as a run-time set would report it.
+        reason: String,
+    },
+    /// The node's name gave no valid service name.
+    #[error("no valid service name under node '{node}': {reason}")]
+    ServiceName {
+        /// Fully qualified node name.
+        node: String,
+        /// ros2-client's complaint.
+        reason: String,
+    },
+    /// ros2-client could not create a service or the event publisher.
+    #[error("cannot create the parameter {what}: {source}")]
+    Create {
+        /// Which endpoint.
+        what: String,
+        /// ros2-client's error.
+        source: ros2_client::CreateError,
+    },
+}
+
+/// Accepted changes, in the order applied: one `(name, value)` per parameter.
+pub type Changes = Vec<(String, ParameterValue)>;
+
+/// Declared parameters with their descriptors and current values. Shared (`Arc`) between
+/// the [`ParameterServer`] (the only writer) and the node's logic (readers).
+#[derive(Debug)]
+pub struct ParameterStore {
+    descriptors: BTreeMap<String, ParamDescriptor>,
+    values: Mutex<BTreeMap<String, ParameterValue>>,
+    /// Held for a whole check-and-apply, so that the validator sees the values it is
+    /// judging against and two sets never interleave. Never held with `values` by a caller
+    /// of the validator (the validator reads `values`).
+    transaction: Mutex<()>,
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    // A panic elsewhere (e.g. in a validator) leaves the map consistent: every write is a
+    // single insert.
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+impl ParameterStore {
+    /// The store after start-up: `decls` with their defaults, then `overrides` applied.
+    ///
+    /// Declarations are checked for consistency ([`Error::DuplicateDeclaration`],
+    /// [`Error::InvalidDeclaration`]). Overrides are checked like a run-time set except
+    /// that read-only parameters accept them (an unknown name, a wrong type or an
+    /// out-of-range value is an [`Error::InvalidStartup`]); then `validator` sees every
+    /// declared parameter with its start-up value. Of two overrides of one name the later
+    /// wins.
+    pub fn new(
+        decls: Vec<ParamDecl>,
+        overrides: Vec<(String, ParameterValue)>,
+        validator: &Validator,
+    ) -> Result<Self, Error> {
+        let mut descriptors = BTreeMap::new();
+        let mut values = BTreeMap::new();
+        for ParamDecl {
+            descriptor,
+            default,
+        } in decls
+        {
+            let name = descriptor.name.clone();
+            check_declaration(&descriptor, &default).map_err(|reason| {
+                Error::InvalidDeclaration {
+                    name: name.clone(),
+                    reason,
+                }
+            })?;
+            if descriptors.insert(name.clone(), descriptor).is_some() {
+                return Err(Error::DuplicateDeclaration { name });
+            }
+            values.insert(name, default);
+        }
+        let store = ParameterStore {
+            descriptors,
+            values: Mutex::new(values),
+            transaction: Mutex::new(()),
+        };
+
+        for (name, value) in &overrides {
+            store
+                .check_builtin(name, value, Phase::Startup)
+                .map_err(|reason| Error::InvalidStartup { reason })?;
+        }
+        let mut startup = store.values();
+        for (name, value) in overrides {
+            if let Some(slot) = startup.iter_mut().find(|(n, _)| *n == name) {
+                slot.1 = value;
+            }
+        }
+        validator(&store, &startup).map_err(|reason| Error::InvalidStartup { reason })?;
+        *lock(&store.values) = startup.into_iter().collect();
+        Ok(store)
+    }
+
+    /// Current value of `name`; `None` if not declared.
+    pub fn get(&self, name: &str) -> Option<ParameterValue> {
+        lock(&self.values).get(name).cloned()
+    }
+
+    /// All `(name, value)` pairs, sorted by name.
+    pub fn values(&self) -> Vec<(String, ParameterValue)> {
+        lock(&self.values)
+            .iter()
+            .map(|(n, v)| (n.clone(), v.clone()))
+            .collect()
+    }
+
+    /// Declared names, sorted.
+    pub fn names(&self) -> Vec<String> {
+        self.descriptors.keys().cloned().collect()
+    }
+
+    /// Descriptor of `name`; `None` if not declared.
+    pub fn descriptor(&self, name: &str) -> Option<&ParamDescriptor> {
+        self.descriptors.get(name)
+    }
+
+    /// The names a `list_parameters` request selects, as rclcpp (same logic as
+    /// ros2-client's `ParameterStore::list`).
+    ///
+    /// With no `prefixes`, names with fewer than `depth` `.` separators (`depth` 0:
+    /// unlimited). Otherwise names equal to a prefix or under `prefix.` within `depth`
+    /// further levels. `prefixes` of the result: the distinct namespaces (up to the last
+    /// `.`) of the listed names.
+    pub fn list(&self, prefixes: &[String], depth: u64) -> ListParametersResult {
+        let within_depth = |s: &str| depth == 0 || (s.matches('.').count() as u64) < depth;
+        let mut result = ListParametersResult {
+            names: vec![],
+            prefixes: vec![],
+        };
+        for name in self.descriptors.keys() {
+            let get_all = prefixes.is_empty() && within_depth(name);
+            let prefix_matches = prefixes.iter().any(|prefix| {
+                name == prefix
+                    || name
+                        .strip_prefix(prefix.as_str())
+                        .and_then(|rest| rest.strip_prefix('.'))
+                        .is_some_and(|rest| within_depth(&format!(".{rest}")))
+            });
+            if get_all || prefix_matches {
+                result.names.push(name.clone());
+                if let Some((namespace, _)) = name.rsplit_once('.')
+                    && !result.prefixes.iter().any(|p| p == namespace)
+                {
+                    result.prefixes.push(namespace.to_string());
+                }
+            }
+        }
+        result
+    }
+
+    /// Would `set_parameters_atomically(params)` succeed now? Runs every check (built-in
+    /// and `validator`) and changes nothing. For testing a node's validator without DDS.
+    pub fn check_set(
+        &self,
+        params: &[(String, ParameterValue)],
+        validator: &Validator,
+    ) -> Result<(), String> {
+        let _transaction = lock(&self.transaction);
+        self.check_all(params, validator)
+    }
+
+    /// The built-in rules, in order: declared, writable (run time only), type, range.
+    fn check_builtin(
+        &self,
+        name: &str,
+        value: &ParameterValue,
+        phase: Phase,
+    ) -> Result<(), String> {
+        let Some(d) = self.descriptors.get(name) else {
+            return Err(format!("parameter '{name}' is not declared"));
+        };
+        if d.read_only && phase == Phase::Runtime {
+            return Err(format!(
+                "parameter '{name}' is read-only (set at start-up only)"
+            ));
+        }
+        check_value(d, value)
+    }
+
+    fn check_all(
+        &self,
+        params: &[(String, ParameterValue)],
+        validator: &Validator,
+    ) -> Result<(), String> {
+        for (name, value) in params {
+            self.check_builtin(name, value, Phase::Runtime)?;
+        }
+        validator(self, params)
+    }
+
+    fn apply(&self, params: &[(String, ParameterValue)]) {
+        let mut values = lock(&self.values);
+        for (name, value) in params {
+            values.insert(name.clone(), value.clone());
+        }
+    }
+
+    /// `set_parameters`: each parameter checked and applied on its own, in order (a later
+    /// one is judged against the values the earlier ones left). One result per parameter.
+    fn set_each(
+        &self,
+        params: Vec<(String, ParameterValue)>,
+        validator: &Validator,
+    ) -> Vec<Result<(String, ParameterValue), String>> {
+        let _transaction = lock(&self.transaction);
+        params
+            .into_iter()
+            .map(|param| {
+                let one = std::slice::from_ref(&param);
+                self.check_all(one, validator)?;
+                self.apply(one);
+                Ok(param)
+            })
+            .collect()
+    }
+
+    /// `set_parameters_atomically`: all checked (built-in, then the validator with all of
+    /// them), then all applied; or none on the first rejection.
+    fn set_atomically(
+        &self,
+        params: Vec<(String, ParameterValue)>,
+        validator: &Validator,
+    ) -> Result<Changes, String> {
+        let _transaction = lock(&self.transaction);
+        self.check_all(&params, validator)?;
+        self.apply(&params);
+        Ok(params)
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Phase {
+    /// Start-up override: read-only parameters accept it.
+    Startup,
+    /// Service request.
+    Runtime,
+}
+
+/// The declaration is self-consistent: typed default of the declared type, ranges only on
+/// the types they bind and well-formed, default within them.
+fn check_declaration(d: &ParamDescriptor, default: &ParameterValue) -> Result<(), String> {
+    if d.name.is_empty() {
+        return Err("the name is empty".to_string());
+    }
+    if let Some(r) = d.floating_point_range {
+        if !matches!(d.param_type, ParamType::Double | ParamType::DoubleArray) {
+            return Err(format!(
+                "a floating-point range on a {} parameter",
+                d.param_type
+            ));
+        }
+        if !(r.from.is_finite() && r.to.is_finite() && r.from <= r.to) {
+            return Err(format!(
+                "floating-point range [{:?}, {:?}] is not a finite interval",
+                r.from, r.to
+            ));
+        }
+        if !(r.step.is_finite() && r.step >= 0.0) {
+            return Err(format!("floating-point step {:?} is not ≥ 0", r.step));
+        }
+    }
+    if let Some(r) = d.integer_range {
+        if !matches!(d.param_type, ParamType::Integer | ParamType::IntegerArray) {
+            return Err(format!("an integer range on a {} parameter", d.param_type));
+        }
+        if r.from > r.to {
+            return Err(format!("integer range [{}, {}] is empty", r.from, r.to));
+        }
+        if i64::try_from(r.step).is_err() {
+            return Err(format!("integer step {} exceeds i64::MAX", r.step));
+        }
+    }
+    check_value(d, default).map_err(|reason| format!("default value: {reason}"))
+}
+
+/// Type and range of `value` against the descriptor.
+fn check_value(d: &ParamDescriptor, value: &ParameterValue) -> Result<(), String> {
+    let name = &d.name;
+    if ParamType::of(value) != Some(d.param_type) {
+        return Err(format!(
+            "parameter '{name}' has type {}, got a value of type {}",
+            d.param_type,
+            type_name(value)
+        ));
+    }
+    match (value, d.floating_point_range, d.integer_range) {
+        (ParameterValue::Double(v), Some(r), _) => check_float(name, *v, r),
+        (ParameterValue::DoubleArray(vs), Some(r), _) => {
+            vs.iter().try_for_each(|v| check_float(name, *v, r))
+        }
+        (ParameterValue::Integer(v), _, Some(r)) => check_int(name, *v, r),
+        (ParameterValue::IntegerArray(vs), _, Some(r)) => {
+            vs.iter().try_for_each(|v| check_int(name, *v, r))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// rclcpp's `__are_doubles_equal` (100 ulp relative).
+fn doubles_equal(x: f64, y: f64) -> bool {
+    (x - y).abs() <= f64::EPSILON * (x + y).abs() * 100.0
+}
+
+fn check_float(name: &str, v: f64, r: FloatRange) -> Result<(), String> {
+    // Unlike rclcpp, whose tolerance test |v − bound| ≤ ε·|v + bound|·100 holds for an
+    // infinite v, so that it accepts ±inf for any range.
+    if !v.is_finite() {
+        return Err(format!(
+            "parameter '{name}' = {v:?} is outside the range [{:?}, {:?}]",
+            r.from, r.to
+        ));
+    }
+    if doubles_equal(v, r.from) || doubles_equal(v, r.to) {
+        return Ok(());
+    }
+    // Written so that NaN is outside.
+    if !(v >= r.from && v <= r.to) {
+        return Err(format!(
+            "parameter '{name}' = {v:?} is outside the range [{:?}, {:?}]",
+            r.from, r.to
+        ));
+    }
+    if r.step == 0.0 {
+        return Ok(());
+    }
+    let k = ((v - r.from) / r.step).round();
+    if doubles_equal(v, r.from + k * r.step) {
+        Ok(())
+    } else {
+        Err(format!(
+            "parameter '{name}' = {v:?} is not on the grid {:?} + k·{:?} of the range [{:?}, {:?}]",
+            r.from, r.step, r.from, r.to
+        ))
+    }
+}
+
+fn check_int(name: &str, v: i64, r: IntRange) -> Result<(), String> {
+    if v < r.from || v > r.to {
+        return Err(format!(
+            "parameter '{name}' = {v} is outside the range [{}, {}]",
+            r.from, r.to
+        ));
+    }
+    if r.step == 0 || v == r.to || (i128::from(v) - i128::from(r.from)) % i128::from(r.step) == 0 {
+        Ok(())
+    } else {
+        Err(format!(
+            "parameter '{name}' = {v} is not on the grid {} + k·{} of the range [{}, {}]",
+            r.from, r.step, r.from, r.to
+        ))
+    }
+}
+
+/// A `rcl_interfaces/msg/ParameterEvent` listing `params` as new or changed.
+fn event(node: &str, params: &[(String, ParameterValue)], new: bool) -> raw::ParameterEvent {
+    let list: Vec<raw::Parameter> = params
+        .iter()
+        .map(|(name, value)| raw::Parameter {
+            name: name.clone(),
+            value: value.clone().into(),
+        })
+        .collect();
+    let (new_parameters, changed_parameters) = if new { (list, vec![]) } else { (vec![], list) };
+    raw::ParameterEvent {
+        stamp: Time::now(),
+        node: node.to_string(),
+        new_parameters,
+        changed_parameters,
+        deleted_parameters: vec![],
+    }
+}
+
+type SetServer = Server<SetParametersRequest, SetParametersResponse>;
+type SetAtomicallyServer = Server<SetParametersRequest, SetParametersAtomicallyResponse>;
+
+/// The six services of one node.
+struct Servers {
+    list: Server<ListParametersRequest, ListParametersResponse>,
+    get: Server<GetParametersRequest, GetParametersResponse>,
+    get_types: Server<GetParameterTypesRequest, GetParameterTypesResponse>,
+    describe: Server<DescribeParametersRequest, DescribeParametersResponse>,
+    set: SetServer,
+    set_atomically: SetAtomicallyServer,
+}
+
+/// One received request of any of the six services.
+enum Request {
+    List(RmwRequestId, ListParametersRequest),
+    Get(RmwRequestId, GetParametersRequest),
+    GetTypes(RmwRequestId, GetParameterTypesRequest),
+    Describe(RmwRequestId, DescribeParametersRequest),
+    Set(RmwRequestId, SetParametersRequest),
+    SetAtomically(RmwRequestId, SetParametersRequest),
+    Broken(&'static str, ReadError),
+}
+
+/// Serves the declared parameters of one node over the `rcl_interfaces` services and
+/// publishes `/parameter_events`. Created by [`ParameterServer::new`], run by
+/// [`ParameterServer::serve`].
+pub struct ParameterServer {
+    store: Arc<ParameterStore>,
+    validator: Validator,
+    node_name: String,
+    servers: Servers,
+    events: Publisher<raw::ParameterEvent>,
+    changes: mpsc::UnboundedSender<Changes>,
+}
+
+impl fmt::Debug for ParameterServer {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("ParameterServer")
+            .field("node_name", &self.node_name)
+            .field("store", &self.store)
+            .finish_non_exhaustive()
+    }
+}
+
+impl ParameterServer {
+    /// Declare `decls` on `node`, apply the start-up `overrides` (see
+    /// [`ParameterStore::new`]: a bad override is an [`Error::InvalidStartup`] and the node
+    /// must refuse to start) and create the six services and the events publisher.
+    ///
+    /// `node` must have been created with
+    /// `NodeOptions::new().start_parameter_services(false)`: otherwise ros2-client's
+    /// spinner serves the same service names too and clients get two answers (ros2-client
+    /// offers no way to check this option). The node's spinner must run for discovery.
+    ///
+    /// Returns the server, to be run with [`serve`](Self::serve) next to the spinner, and
+    /// the receiver of accepted changes (one message per accepted `set_parameters`
+    /// parameter or `set_parameters_atomically` request, sent after the store was updated).
+    /// The start-up values themselves are not sent: read them from
+    /// [`store`](Self::store).
+    pub fn new(
+        node: &mut Node,
+        decls: Vec<ParamDecl>,
+        overrides: Vec<(String, ParameterValue)>,
+        validator: Validator,
+    ) -> Result<(ParameterServer, mpsc::UnboundedReceiver<Changes>), Error> {
+        let store = Arc::new(ParameterStore::new(decls, overrides, &validator)?);
+        let node_name = node.fully_qualified_name();
+        let qos = ros2_client::QosProfile::from(SERVICE_QOS);
+
+        macro_rules! server {
+            ($service:literal, $type:literal) => {{
+                let name = Name::new(&node_name, $service).map_err(|e| Error::ServiceName {
+                    node: node_name.clone(),
+                    reason: format!("{e:?}"),
+                })?;
+                node.create_server(
+                    ServiceMapping::Enhanced,
+                    &name,
+                    &ServiceTypeName::new("rcl_interfaces", $type),
+                    qos.clone(),
+                    qos.clone(),
+                )
+                .map_err(|source| Error::Create {
+                    what: concat!("service ", $service).to_string(),
+                    source,
+                })?
+            }};
+        }
+        let servers = Servers {
+            list: server!("list_parameters", "ListParameters"),
+            get: server!("get_parameters", "GetParameters"),
+            get_types: server!("get_parameter_types", "GetParameterTypes"),
+            describe: server!("describe_parameters", "DescribeParameters"),
+            set: server!("set_parameters", "SetParameters"),
+            set_atomically: server!("set_parameters_atomically", "SetParametersAtomically"),
+        };
+
+        let events_error = |source| Error::Create {
+            what: format!("event publisher on {PARAMETER_EVENTS_TOPIC}"),
+            source,
+        };
+        let events_qos = ros2_client::QosProfile::from(PARAMETER_EVENTS_QOS);
+        let topic_name = Name::parse(PARAMETER_EVENTS_TOPIC).map_err(|e| Error::ServiceName {
+            node: node_name.clone(),
+            reason: format!("{e:?}"),
+        })?;
+        let topic = node
+            .create_topic(
+                &topic_name,
+                MessageTypeName::new("rcl_interfaces", "ParameterEvent"),
+                &events_qos,
+            )
+            .map_err(events_error)?;
+        let events = node
+            .create_publisher::<raw::ParameterEvent>(&topic, Some(events_qos))
+            .map_err(events_error)?;
+        // As rclcpp on declaration; volatile, so only readers already matched see it.
+        if let Err(e) = events.publish(event(&node_name, &store.values(), true)) {
+            warn!("{node_name}: parameter event publish failed: {e:?}");
+        }
+
+        let (changes, receiver) = mpsc::unbounded_channel();
+        info!("{node_name}: serving parameters {:?}", store.names());
+        Ok((
+            ParameterServer {
+                store,
+                validator,
+                node_name,
+                servers,
+                events,
+                changes,
+            },
+            receiver,
+        ))
+    }
+
+    /// The store of current values, shared with the server.
+    pub fn store(&self) -> Arc<ParameterStore> {
+        Arc::clone(&self.store)
+    }
+
+    /// Answer requests until the future is dropped (e.g. its task aborted); requests are
+    /// handled one at a time, in arrival order across the services. Returns only if every
+    /// request stream ends, which DDS readers never do.
+    pub async fn serve(self) {
+        fn stream<'a, Req, Resp>(
+            server: &'a Server<Req, Resp>,
+            service: &'static str,
+            wrap: fn(RmwRequestId, Req) -> Request,
+        ) -> BoxStream<'a, Request>
+        where
+            Req: ros2_client::Message + Clone + Send + Sync + 'static,
+            Resp: ros2_client::Message + Send + Sync + 'static,
+        {
+            server
+                .receive_request_stream()
+                .map(move |r| match r {
+                    Ok((id, req)) => wrap(id, req),
+                    Err(e) => Request::Broken(service, e),
+                })
+                .boxed()
+        }
+        let s = &self.servers;
+        let mut requests = futures::stream::select_all([
+            stream(&s.list, "list_parameters", Request::List),
+            stream(&s.get, "get_parameters", Request::Get),
+            stream(&s.get_types, "get_parameter_types", Request::GetTypes),
+            stream(&s.describe, "describe_parameters", Request::Describe),
+            stream(&s.set, "set_parameters", Request::Set),
+            stream(
+                &s.set_atomically,
+                "set_parameters_atomically",
+                Request::SetAtomically,
+            ),
+        ]);
+        while let Some(request) = requests.next().await {
+            self.handle(request).await;
+        }
+        warn!("{}: parameter request streams ended", self.node_name);
+    }
+
+    async fn handle(&self, request: Request) {
+        let s = &self.servers;
+        let node = &self.node_name;
+        let sent = match request {
+            Request::List(id, req) => {
+                debug!("{node}: list_parameters {req:?}");
+                let result = self.store.list(&req.prefixes, req.depth);
+                s.list
+                    .async_send_response(id, ListParametersResponse { result })
+                    .await
+            }
+            Request::Get(id, req) => {
+                debug!("{node}: get_parameters {req:?}");
+                let values = req
+                    .names
+                    .iter()
+                    .map(|n| self.store.get(n).unwrap_or(ParameterValue::NotSet).into())
+                    .collect();
+                s.get
+                    .async_send_response(id, GetParametersResponse { values })
+                    .await
+            }
+            Request::GetTypes(id, req) => {
+                debug!("{node}: get_parameter_types {req:?}");
+                let values = req
+                    .names
+                    .iter()
+                    .map(|n| {
+                        self.store
+                            .descriptor(n)
+                            .map_or(raw::ParameterType::NOT_SET, |d| d.param_type.wire())
+                    })
+                    .collect();
+                s.get_types
+                    .async_send_response(id, GetParameterTypesResponse { values })
+                    .await
+            }
+            Request::Describe(id, req) => {
+                debug!("{node}: describe_parameters {req:?}");
+                let values = req
+                    .names
+                    .iter()
+                    .map(|n| {
+                        self.store.descriptor(n).map_or_else(
+                            || ParamDescriptor::unknown_wire(n),
+                            ParamDescriptor::to_wire,
+                        )
+                    })
+                    .collect();
+                s.describe
+                    .async_send_response(id, DescribeParametersResponse { values })
+                    .await
+            }
+            Request::Set(id, req) => {
+                let outcomes = self.store.set_each(from_wire(req), &self.validator);
+                let mut results = Vec::with_capacity(outcomes.len());
+                for outcome in outcomes {
+                    results.push(match outcome {
+                        Ok(param) => {
+                            self.accepted(vec![param]).await;
+                            raw::SetParametersResult {
+                                successful: true,
+                                reason: String::new(),
+                            }
+                        }
+                        Err(reason) => {
+                            info!("{node}: set_parameters rejected: {reason}");
+                            raw::SetParametersResult {
+                                successful: false,
+                                reason,
+                            }
+                        }
+                    });
+                }
+                s.set
+                    .async_send_response(id, SetParametersResponse { results })
+                    .await
+            }
+            Request::SetAtomically(id, req) => {
+                let result = match self.store.set_atomically(from_wire(req), &self.validator) {
+                    Ok(params) => {
+                        self.accepted(params).await;
+                        raw::SetParametersResult {
+                            successful: true,
+                            reason: String::new(),
+                        }
+                    }
+                    Err(reason) => {
+                        info!("{node}: set_parameters_atomically rejected: {reason}");
+                        raw::SetParametersResult {
+                            successful: false,
+                            reason,
+                        }
+                    }
+                };
+                s.set_atomically
+                    .async_send_response(id, SetParametersAtomicallyResponse { result })
+                    .await
+            }
+            Request::Broken(service, e) => {
+                warn!("{node}: unreadable {service} request: {e}");
+                return;
+            }
+        };
+        if let Err(e) = sent {
+            warn!("{node}: parameter service response failed: {e:?}");
+        }
+    }
+
+    /// Publish the event and hand the change to the node's logic.
+    async fn accepted(&self, params: Changes) {
+        for (name, value) in &params {
+            info!(
+                "{}: parameter {name} = {}",
+                self.node_name,
+                DisplayValue(value)
+            );
+        }
+        if let Err(e) = self
+            .events
+            .async_publish(event(&self.node_name, &params, false))
+            .await
+        {
+            warn!("{}: parameter event publish failed: {e:?}", self.node_name);
+        }
+        if self.changes.send(params).is_err() {
+            debug!(
+                "{}: nobody receives parameter changes any more",
+                self.node_name
+            );
+        }
+    }
+}
+
+fn from_wire(req: SetParametersRequest) -> Vec<(String, ParameterValue)> {
+    req.parameter
+        .into_iter()
+        .map(|p| (p.name, ParameterValue::from(p.value)))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    //! The validation rules without DDS: each test states the rule it checks.
+
+    use super::*;
+
+    fn decls() -> Vec<ParamDecl> {
+        vec![
+            ParamDecl::new(
+                "gravity_mode",
+                ParameterValue::String("ground".into()),
+                "gravity model",
+            )
+            .constraints("one of: ground, space"),
+            ParamDecl::new("gain", ParameterValue::Double(10.0), "gain")
+                .float_range(0.0, 1000.0, 0.0),
+            ParamDecl::new("rate_hz", ParameterValue::Integer(100), "loop rate, Hz")
+                .integer_range(1, 1000, 0)
+                .read_only(),
+            ParamDecl::new(
+                "joints",
+                ParameterValue::StringArray(vec!["j1".into(), "j2".into()]),
+                "joint names",
+            )
+            .read_only(),
+            ParamDecl::new("enabled", ParameterValue::Boolean(true), "on/off"),
+            ParamDecl::new("step", ParameterValue::Integer(0), "grid").integer_range(0, 10, 5),
+            ParamDecl::new("fstep", ParameterValue::Double(0.0), "grid")
+                .float_range(0.0, 1.0, 0.25),
+            ParamDecl::new("limits", ParameterValue::DoubleArray(vec![1.0]), "limits")
+                .float_range(0.0, 2.0, 0.0),
+            ParamDecl::new("a.b", ParameterValue::Integer(0), "nested"),
+            ParamDecl::new("a.b.c", ParameterValue::Integer(0), "nested"),
+        ]
+    }
+
+    fn gravity_validator() -> Validator {
+        Box::new(|_store, params| {
+            for (name, value) in params {
+                if name == "gravity_mode"
+                    && !matches!(value, ParameterValue::String(s) if s == "ground" || s == "space")
+                {
+                    return Err(format!(
+                        "gravity_mode must be one of: ground, space (got '{}')",
+                        DisplayValue(value)
+                    ));
+                }
+            }
+            Ok(())
+        })
+    }
+
+    fn store() -> ParameterStore {
+        ParameterStore::new(decls(), vec![], &gravity_validator()).unwrap()
+    }
+
+    fn p(name: &str, value: ParameterValue) -> (String, ParameterValue) {
+        (name.to_string(), value)
+    }
+
+    fn d(v: f64) -> ParameterValue {
+        ParameterValue::Double(v)
+    }
+
+    fn s(v: &str) -> ParameterValue {
+        ParameterValue::String(v.to_string())
+    }
+
+    /// One set through `set_each`; returns the result.
+    fn set1(st: &ParameterStore, name: &str, value: ParameterValue) -> Result<(), String> {
+        st.set_each(vec![p(name, value)], &gravity_validator())
+            .pop()
+            .unwrap()
+            .map(|_| ())
+    }
+
+    #[test]
+    fn defaults_are_the_start_values() {
+        let st = store();
+        assert_eq!(st.get("gain"), Some(d(10.0)));
+        assert_eq!(st.get("gravity_mode"), Some(s("ground")));
+        assert_eq!(st.get("nope"), None);
+        assert_eq!(st.names().len(), 10);
+    }
+
+    #[test]
+    fn unknown_name_is_rejected_and_named() {
+        let st = store();
+        assert_eq!(
+            set1(&st, "x", d(1.0)).unwrap_err(),
+            "parameter 'x' is not declared"
+        );
+    }
+
+    #[test]
+    fn wrong_type_is_rejected_with_both_types() {
+        let st = store();
+        let e = set1(&st, "gain", s("high")).unwrap_err();
+        assert!(
+            e.contains("'gain'") && e.contains("double") && e.contains("string"),
+            "{e}"
+        );
+        // Integer for a double is a wrong type too (as rclcpp: no coercion).
+        let e = set1(&st, "gain", ParameterValue::Integer(5)).unwrap_err();
+        assert!(e.contains("integer"), "{e}");
+        // A declared parameter cannot be undeclared.
+        let e = set1(&st, "gain", ParameterValue::NotSet).unwrap_err();
+        assert!(e.contains("not set"), "{e}");
+        assert_eq!(st.get("gain"), Some(d(10.0)));
+    }
+
+    #[test]
+    fn read_only_is_rejected_at_run_time_only() {
+        let st = store();
+        assert_eq!(
+            set1(&st, "rate_hz", ParameterValue::Integer(50)).unwrap_err(),
+            "parameter 'rate_hz' is read-only (set at start-up only)"
+        );
+        // Read-only comes before the type check: the reason is the useful one.
+        assert!(
+            set1(&st, "joints", s("j1"))
+                .unwrap_err()
+                .contains("read-only")
+        );
+        assert_eq!(st.get("rate_hz"), Some(ParameterValue::Integer(100)));
+        // At start-up an override of a read-only parameter is fine.
+        let st = ParameterStore::new(
+            decls(),
+            vec![p("rate_hz", ParameterValue::Integer(250))],
+            &gravity_validator(),
+        )
+        .unwrap();
+        assert_eq!(st.get("rate_hz"), Some(ParameterValue::Integer(250)));
+    }
+
+    #[test]
+    fn float_range_bounds_are_inclusive_and_name_the_range() {
+        let st = store();
+        let e = set1(&st, "gain", d(-5.0)).unwrap_err();
+        assert_eq!(
+            e,
+            "parameter 'gain' = -5.0 is outside the range [0.0, 1000.0]"
+        );
+        assert!(set1(&st, "gain", d(1000.0 + 1e-9)).is_err());
+        assert!(set1(&st, "gain", d(f64::NAN)).is_err());
+        assert!(set1(&st, "gain", d(f64::INFINITY)).is_err());
+        assert_eq!(st.get("gain"), Some(d(10.0)));
+        assert!(set1(&st, "gain", d(0.0)).is_ok());
+        assert!(set1(&st, "gain", d(1000.0)).is_ok());
+        // Within rclcpp's 100-ulp tolerance of a bound.
+        assert!(set1(&st, "gain", d(1000.0 * (1.0 + 10.0 * f64::EPSILON))).is_ok());
+    }
+
+    #[test]
+    fn float_step_grid() {
+        let st = store();
+        assert!(set1(&st, "fstep", d(0.75)).is_ok());
+        assert!(set1(&st, "fstep", d(0.1 + 0.15)).is_ok()); // 0.25 with rounding error
+        let e = set1(&st, "fstep", d(0.3)).unwrap_err();
+        assert!(e.contains("grid"), "{e}");
+    }
+
+    #[test]
+    fn integer_range_and_step() {
+        let st = store();
+        assert!(set1(&st, "step", ParameterValue::Integer(5)).is_ok());
+        assert!(set1(&st, "step", ParameterValue::Integer(10)).is_ok());
+        let e = set1(&st, "step", ParameterValue::Integer(3)).unwrap_err();
+        assert!(e.contains("grid"), "{e}");
+        let e = set1(&st, "step", ParameterValue::Integer(11)).unwrap_err();
+        assert_eq!(e, "parameter 'step' = 11 is outside the range [0, 10]");
+        assert_eq!(st.get("step"), Some(ParameterValue::Integer(10)));
+    }
+
+    #[test]
+    fn ranges_bind_array_elements() {
+        let st = store();
+        assert!(set1(&st, "limits", ParameterValue::DoubleArray(vec![0.5, 2.0])).is_ok());
+        let e = set1(&st, "limits", ParameterValue::DoubleArray(vec![0.5, 3.0])).unwrap_err();
+        assert!(e.contains("3.0"), "{e}");
+    }
+
+    #[test]
+    fn validator_runs_after_builtin_checks_and_its_reason_is_kept() {
+        let st = store();
+        let e = set1(&st, "gravity_mode", s("moon")).unwrap_err();
+        assert_eq!(e, "gravity_mode must be one of: ground, space (got 'moon')");
+        assert!(set1(&st, "gravity_mode", s("space")).is_ok());
+        assert_eq!(st.get("gravity_mode"), Some(s("space")));
+    }
+
+    #[test]
+    fn set_parameters_is_per_parameter() {
+        let st = store();
+        let results = st.set_each(
+            vec![
+                p("gain", d(5.0)),
+                p("gain", d(-1.0)),
+                p("enabled", ParameterValue::Boolean(false)),
+                p("rate_hz", ParameterValue::Integer(1)),
+            ],
+            &gravity_validator(),
+        );
+        let ok: Vec<bool> = results.iter().map(Result::is_ok).collect();
+        assert_eq!(ok, [true, false, true, false]);
+        assert_eq!(st.get("gain"), Some(d(5.0)));
+        assert_eq!(st.get("enabled"), Some(ParameterValue::Boolean(false)));
+    }
+
+    #[test]
+    fn set_atomically_is_all_or_nothing() {
+        let st = store();
+        let e = st
+            .set_atomically(
+                vec![p("gain", d(20.0)), p("gravity_mode", s("moon"))],
+                &gravity_validator(),
+            )
+            .unwrap_err();
+        assert!(e.contains("moon"), "{e}");
+        assert_eq!(st.get("gain"), Some(d(10.0)));
+        // A built-in rejection of the last one also blocks the first.
+        assert!(
+            st.set_atomically(
+                vec![p("gain", d(20.0)), p("rate_hz", ParameterValue::Integer(5))],
+                &gravity_validator(),
+            )
+            .is_err()
+        );
+        assert_eq!(st.get("gain"), Some(d(10.0)));
+        let changes = st
+            .set_atomically(
+                vec![p("gain", d(20.0)), p("gravity_mode", s("space"))],
+                &gravity_validator(),
+            )
+            .unwrap();
+        assert_eq!(changes.len(), 2);
+        assert_eq!(st.get("gain"), Some(d(20.0)));
+        assert_eq!(st.get("gravity_mode"), Some(s("space")));
+    }
+
+    #[test]
+    fn validator_sees_the_whole_atomic_request_and_current_values() {
+        // Cross-parameter rule: gain > 100 only in space.
+        let v: Validator = Box::new(|store, params| {
+            let after = |name: &str| {
+                params
+                    .iter()
+                    .rev()
+                    .find(|(n, _)| n == name)
+                    .map(|(_, v)| v.clone())
+                    .or_else(|| store.get(name))
+            };
+            match (after("gain"), after("gravity_mode")) {
+                (Some(ParameterValue::Double(g)), Some(ParameterValue::String(m)))
+                    if g > 100.0 && m != "space" =>
+                {
+                    Err("gain > 100 needs gravity_mode space".to_string())
+                }
+                _ => Ok(()),
+            }
+        });
+        let st = ParameterStore::new(decls(), vec![], &v).unwrap();
+        assert!(st.set_atomically(vec![p("gain", d(200.0))], &v).is_err());
+        assert!(
+            st.set_atomically(vec![p("gain", d(200.0)), p("gravity_mode", s("space"))], &v)
+                .is_ok()
+        );
+        assert_eq!(
+            st.check_set(&[p("gravity_mode", s("ground"))], &v)
+                .unwrap_err(),
+            "gain > 100 needs gravity_mode space"
+        );
+        // check_set changed nothing.
+        assert_eq!(st.get("gravity_mode"), Some(s("space")));
+    }
+
+    #[test]
+    fn bad_startup_overrides_refuse_to_start() {
+        let cases = [
+            (p("gain", d(-5.0)), "outside the range [0.0, 1000.0]"),
+            (p("gain", ParameterValue::Integer(5)), "type"),
+            (p("gravity_mode", s("moon")), "gravity_mode must be one of"),
+            (p("nope", d(1.0)), "parameter 'nope' is not declared"),
+            (
+                p("rate_hz", ParameterValue::Integer(0)),
+                "outside the range [1, 1000]",
+            ),
+        ];
+        for (ov, want) in cases {
+            let e =
+                ParameterStore::new(decls(), vec![ov.clone()], &gravity_validator()).unwrap_err();
+            assert!(matches!(e, Error::InvalidStartup { .. }), "{ov:?}: {e}");
+            let text = e.to_string();
+            assert!(text.contains(want), "{ov:?}: {text}");
+        }
+        // The later of two overrides wins.
+        let st = ParameterStore::new(
+            decls(),
+            vec![p("gain", d(1.0)), p("gain", d(2.0))],
+            &gravity_validator(),
+        )
+        .unwrap();
+        assert_eq!(st.get("gain"), Some(d(2.0)));
+    }
+
+    #[test]
+    fn validator_checks_defaults_at_startup() {
+        let no: Validator = Box::new(|_, params| {
+            if params.iter().any(|(n, _)| n == "gravity_mode") {
+                Err("checked".to_string())
+            } else {
+                Ok(())
+            }
+        });
+        assert!(ParameterStore::new(decls(), vec![], &no).is_err());
+    }
+
+    #[test]
+    fn inconsistent_declarations_are_errors() {
+        let bad = [
+            ParamDecl::new("g", ParameterValue::Double(-1.0), "").float_range(0.0, 1.0, 0.0),
+            ParamDecl::new("g", ParameterValue::Integer(0), "").float_range(0.0, 1.0, 0.0),
+            ParamDecl::new("g", ParameterValue::Double(0.0), "").float_range(1.0, 0.0, 0.0),
+            ParamDecl::new("g", ParameterValue::Double(0.0), "").float_range(0.0, 1.0, -1.0),
+            ParamDecl::new("g", ParameterValue::Integer(0), "").integer_range(0, 1, u64::MAX),
+            ParamDecl::new("g", ParameterValue::NotSet, ""),
+            ParamDecl::new("", ParameterValue::Integer(0), ""),
+        ];
+        for decl in bad {
+            let e = ParameterStore::new(vec![decl.clone()], vec![], &accept_all()).unwrap_err();
+            assert!(
+                matches!(e, Error::InvalidDeclaration { .. }),
+                "{decl:?}: {e}"
+            );
+        }
+        let twice = vec![
+            ParamDecl::new("g", ParameterValue::Integer(0), ""),
+            ParamDecl::new("g", ParameterValue::Integer(1), ""),
+        ];
+        assert!(matches!(
+            ParameterStore::new(twice, vec![], &accept_all()),
+            Err(Error::DuplicateDeclaration { .. })
+        ));
+    }
+
+    #[test]
+    fn list_follows_rclcpp_prefix_and_depth() {
+        let st = store();
+        let names = |prefixes: &[&str], depth| {
+            let prefixes: Vec<String> = prefixes.iter().map(|p| p.to_string()).collect();
+            st.list(&prefixes, depth)
+        };
+        let all = names(&[], 0);
+        assert_eq!(all.names.len(), 10);
+        assert_eq!(all.prefixes, ["a", "a.b"]);
+        assert!(!names(&[], 1).names.iter().any(|n| n.contains('.')));
+        assert_eq!(names(&["a"], 0).names, ["a.b", "a.b.c"]);
+        // The separator after the prefix counts towards depth (rclcpp counts the `.` of
+        // `name[prefix.len()..]`), so depth 1 under a prefix lists only the prefix itself.
+        assert!(names(&["a"], 1).names.is_empty());
+        assert_eq!(names(&["a"], 2).names, ["a.b"]);
+        assert_eq!(names(&["a.b"], 0).names, ["a.b", "a.b.c"]);
+    }
+
+    #[test]
+    fn descriptors_reach_the_wire_form() {
+        let st = store();
+        let w = st.descriptor("gain").unwrap().to_wire();
+        assert_eq!(w.r#type, raw::ParameterType::DOUBLE);
+        assert_eq!(w.floating_point_range.len(), 1);
+        assert_eq!(w.floating_point_range[0].to_value, 1000.0);
+        assert!(w.integer_range.is_empty());
+        assert!(!w.read_only && !w.dynamic_typing);
+        let w = st.descriptor("rate_hz").unwrap().to_wire();
+        assert!(w.read_only);
+        assert_eq!(
+            (w.integer_range[0].from_value, w.integer_range[0].to_value),
+            (1, 1000)
+        );
+        let u = ParamDescriptor::unknown_wire("nope");
+        assert_eq!((u.name.as_str(), u.r#type), ("nope", 0));
+    }
+
+    #[test]
+    fn events_list_changes() {
+        let e = event("/n", &[p("gain", d(2.0))], false);
+        assert_eq!(e.node, "/n");
+        assert!(e.new_parameters.is_empty() && e.deleted_parameters.is_empty());
+        assert_eq!(e.changed_parameters[0].name, "gain");
+        assert_eq!(e.changed_parameters[0].value.double_value, 2.0);
+        assert_eq!(
+            e.changed_parameters[0].value.ptype,
+            raw::ParameterType::DOUBLE
+        );
+    }
+
+    #[test]
+    fn display_values() {
+        assert_eq!(DisplayValue(&d(5.0)).to_string(), "5.0");
+        assert_eq!(DisplayValue(&s("space")).to_string(), "space");
+        assert_eq!(
+            DisplayValue(&ParameterValue::StringArray(vec!["a".into(), "b".into()])).to_string(),
+            "[a, b]"
+        );
+        assert_eq!(DisplayValue(&ParameterValue::Integer(-3)).to_string(), "-3");
+    }
+}

@@ -1,0 +1,456 @@
+//! The controller node's parameters: one declaration table (name, type, default, range,
+//! read-only flag, description) and the typed, validated configuration built from it.
+//!
+//! Every parameter is declared here and nowhere else; `ros2 param describe` shows these
+//! descriptions and ranges. Read-only parameters can only be set at start-up
+//! (`--ros-args -p name:=value` or `--params-file`).
+
+use farc_controller::trajectory::{Circle, Elbow, JointHold};
+use farc_controller::{FarcParams, FuzzyConfig, PdParams, TrajectoryConfig};
+use ros_node::params::{ParamDecl, ParameterStore, Validator};
+use ros2_client::ParameterValue as V;
+
+/// Which law drives the arm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ControllerKind {
+    Farc,
+    Pd,
+}
+
+/// The controller's own belief about gravity; only the PD baseline's gravity term uses it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GravityMode {
+    Ground,
+    Space,
+}
+
+/// The typed configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Config {
+    pub controller: ControllerKind,
+    pub gravity_mode: GravityMode,
+    pub rate_hz: u32,
+    pub joints: Vec<String>,
+    pub state_timeout_s: f64,
+    pub use_sim_time: bool,
+    pub monitor_every: u32,
+    pub diagnostics_period_s: f64,
+    pub spin_margin_us: u32,
+    pub farc: FarcParams,
+    pub pd: PdParams,
+    pub trajectory: TrajectoryConfig,
+}
+
+fn d(v: f64) -> V {
+    V::Double(v)
+}
+fn da(v: &[f64]) -> V {
+    V::DoubleArray(v.to_vec())
+}
+fn s(v: &str) -> V {
+    V::String(v.to_string())
+}
+
+/// The declaration table. Defaults: Table 2 of the paper with the default robust variant
+/// (`docs/paper-notes.md`), the Table 2 circle, the paper's PD.
+pub fn declarations() -> Vec<ParamDecl> {
+    let f = FarcParams::paper(2);
+    let r = &f.robustness;
+    let pd = PdParams::paper();
+    let c = Circle::default();
+    let big = 1e9;
+    vec![
+        ParamDecl::new("controller", s("farc"), "Control law: farc (fuzzy adaptive robust) or pd (the paper's PD baseline).")
+            .constraints("one of: farc, pd"),
+        ParamDecl::new(
+            "gravity_mode",
+            s("ground"),
+            "Gravity the controller assumes: ground or space. Only the PD baseline's gravity term follows it; the FARC law is unchanged by it (the paper's point).",
+        )
+        .constraints("one of: ground, space"),
+        ParamDecl::new("rate_hz", V::Integer(1000), "Control rate [Hz]; the loop sleeps to absolute deadlines.")
+            .integer_range(1, 20_000, 0)
+            .read_only(),
+        ParamDecl::new(
+            "joints",
+            V::StringArray(vec!["joint1".into(), "joint2".into()]),
+            "Joint names, in command order: /joint_states is matched by these names; data[i] of each command is for joints[i].",
+        )
+        .read_only(),
+        ParamDecl::new(
+            "state_timeout",
+            d(0.05),
+            "A joint state older than this [s] (by receive time) is stale: the controller then publishes zero torque until fresh state returns.",
+        )
+        .float_range(1e-4, 10.0, 0.0),
+        ParamDecl::new(
+            "use_sim_time",
+            V::Boolean(false),
+            "Follow /clock (rosgraph_msgs/Clock) instead of the wall clock; control steps are then triggered by joint states whose stamps reach each period's deadline.",
+        )
+        .read_only(),
+        ParamDecl::new(
+            "monitor_every",
+            V::Integer(10),
+            "Publish the reference and tracking error every this many control periods.",
+        )
+        .integer_range(1, 100_000, 0),
+        ParamDecl::new("diagnostics_period", d(1.0), "Period of /diagnostics [s].").float_range(0.01, 3600.0, 0.0),
+        ParamDecl::new(
+            "spin_margin_us",
+            V::Integer(50),
+            "Busy-wait this long before each deadline instead of sleeping [us] (wake-up precision against CPU).",
+        )
+        .integer_range(0, 1000, 0)
+        .read_only(),
+        ParamDecl::new(
+            "torque_limit",
+            da(&[0.0, 0.0]),
+            "Per-joint torque limit [N m], one per joint; 0 = no limit (the paper's setting).",
+        )
+        .float_range(0.0, big, 0.0),
+        // FARC, Table 2.
+        ParamDecl::new("farc.alpha", da(&f.alpha), "alpha, diagonal, one per joint [1/s] (Table 2: 500).").float_range(1e-9, big, 0.0),
+        ParamDecl::new("farc.beta", d(f.beta), "beta (Table 2: 500).").float_range(1e-9, big, 0.0),
+        ParamDecl::new("farc.lambda", da(&f.lambda), "Lambda, diagonal, one per joint [1/s] (Table 2: 50).").float_range(1e-9, big, 0.0),
+        ParamDecl::new("farc.lambda_u", d(f.lambda_u), "Adaptation rate of theta_u, Eq. 29 (Table 2: 5).").float_range(0.0, big, 0.0),
+        ParamDecl::new("farc.lambda_w", d(f.lambda_w), "Adaptation rate of theta_w, Eq. 30 (Table 2: 5).").float_range(1e-9, big, 0.0),
+        ParamDecl::new(
+            "farc.epsilon",
+            d(f.epsilon),
+            "epsilon of Eqs. 26 and 28 (Table 2 prints 0.001; default 0.1 for delay and noise robustness, docs/paper-notes.md).",
+        )
+        .float_range(1e-12, big, 0.0),
+        ParamDecl::new("farc.eta0", d(f.eta0), "Adaptation rate of the robust gains, Eqs. 31-33 (Table 2: 0.001).").float_range(0.0, big, 0.0),
+        ParamDecl::new("farc.lambda0", d(f.lambda0), "Adaptation rate of delta, Eq. 34 (Table 2: 0.001).").float_range(0.0, big, 0.0),
+        ParamDecl::new("farc.delta0", d(f.delta0), "delta(0) (Table 2: 1).").float_range(1e-12, big, 0.0).read_only(),
+        ParamDecl::new("farc.delta_min", d(r.delta_min), "Lower bound on delta; 0 = as printed (delta may cross zero).").float_range(0.0, big, 0.0),
+        ParamDecl::new("farc.eps_hat_max", d(r.eps_hat_max), "Upper bound on each robust-gain estimate; 0 = none (as printed).").float_range(0.0, big, 0.0),
+        ParamDecl::new("farc.theta_max", d(r.theta_max), "Bound on the norm of each theta row; 0 = none (as printed).").float_range(0.0, big, 0.0),
+        ParamDecl::new("farc.theta_leakage", d(r.theta_leakage), "Leakage rate on theta [1/s]; 0 = as printed.").float_range(0.0, big, 0.0),
+        ParamDecl::new(
+            "farc.freeze_when_saturated",
+            V::Boolean(r.freeze_when_saturated),
+            "Stop adapting theta while the torque is limited (anti-windup).",
+        ),
+        ParamDecl::new(
+            "fuzzy.centres",
+            da(&[-4.0, 0.0, 4.0]),
+            "Centres of the Gaussian sets on every fuzzy input (Table 2: -4, 0, 4) [rad, rad/s].",
+        )
+        .read_only(),
+        ParamDecl::new("fuzzy.width", d(2.0), "Width of every Gaussian set (Table 2: 2).").float_range(1e-9, big, 0.0).read_only(),
+        ParamDecl::new(
+            "fuzzy.inputs",
+            V::IntegerArray(vec![0, 1, 2, 3]),
+            "Which signals of x = [q_1..q_n, qd_1..qd_n] feed the approximators (indices; Table 2: all).",
+        )
+        .integer_range(0, 63, 0)
+        .read_only(),
+        // PD baseline.
+        ParamDecl::new("pd.kp", da(&pd.kp), "PD proportional gain per joint [N m/rad] (paper: 250).").float_range(0.0, big, 0.0),
+        ParamDecl::new("pd.kd", da(&pd.kd), "PD derivative gain per joint [N m s/rad] (paper: 25).").float_range(0.0, big, 0.0),
+        // Trajectory.
+        ParamDecl::new("trajectory.kind", s("circle"), "Reference: circle (Table 2, task space via IK) or hold (constant joint target).")
+            .constraints("one of: circle, hold")
+            .read_only(),
+        ParamDecl::new("trajectory.centre", da(&c.centre), "Circle centre in the arm's base frame (origin J1) [m].").read_only(),
+        ParamDecl::new("trajectory.radius", d(c.radius), "Circle radius [m].").float_range(0.0, 100.0, 0.0).read_only(),
+        ParamDecl::new("trajectory.omega", d(c.omega), "Angular rate on the circle [rad/s] (Table 2: 0.5 pi).").read_only(),
+        ParamDecl::new("trajectory.link_lengths", da(&c.link_lengths), "Link lengths for the inverse kinematics [m].").read_only(),
+        ParamDecl::new("trajectory.elbow", s("positive"), "IK branch: positive (q2 > 0) or negative.")
+            .constraints("one of: positive, negative")
+            .read_only(),
+        ParamDecl::new("trajectory.hold_q", da(&[0.0, 0.0]), "Joint target for trajectory.kind = hold [rad].").read_only(),
+    ]
+}
+
+/// A value source: the store, possibly with proposed changes on top.
+pub trait Source {
+    fn get(&self, name: &str) -> Option<V>;
+}
+
+impl Source for ParameterStore {
+    fn get(&self, name: &str) -> Option<V> {
+        ParameterStore::get(self, name)
+    }
+}
+
+/// The store with proposed changes overlaid.
+pub struct Overlay<'a> {
+    pub base: &'a ParameterStore,
+    pub changes: &'a [(String, V)],
+}
+
+impl Source for Overlay<'_> {
+    fn get(&self, name: &str) -> Option<V> {
+        self.changes
+            .iter()
+            .rev()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| v.clone())
+            .or_else(|| self.base.get(name))
+    }
+}
+
+fn get_f(src: &dyn Source, name: &str) -> Result<f64, String> {
+    match src.get(name) {
+        Some(V::Double(v)) => Ok(v),
+        Some(V::Integer(v)) => Ok(v as f64),
+        other => Err(format!(
+            "parameter '{name}' must be a double, got {other:?}"
+        )),
+    }
+}
+fn get_fa(src: &dyn Source, name: &str) -> Result<Vec<f64>, String> {
+    match src.get(name) {
+        Some(V::DoubleArray(v)) => Ok(v),
+        Some(V::IntegerArray(v)) => Ok(v.into_iter().map(|x| x as f64).collect()),
+        other => Err(format!(
+            "parameter '{name}' must be a double array, got {other:?}"
+        )),
+    }
+}
+fn get_i(src: &dyn Source, name: &str) -> Result<i64, String> {
+    match src.get(name) {
+        Some(V::Integer(v)) => Ok(v),
+        other => Err(format!(
+            "parameter '{name}' must be an integer, got {other:?}"
+        )),
+    }
+}
+fn get_s(src: &dyn Source, name: &str) -> Result<String, String> {
+    match src.get(name) {
+        Some(V::String(v)) => Ok(v),
+        other => Err(format!(
+            "parameter '{name}' must be a string, got {other:?}"
+        )),
+    }
+}
+fn get_b(src: &dyn Source, name: &str) -> Result<bool, String> {
+    match src.get(name) {
+        Some(V::Boolean(v)) => Ok(v),
+        other => Err(format!("parameter '{name}' must be a bool, got {other:?}")),
+    }
+}
+
+fn per_joint(name: &str, v: Vec<f64>, n: usize) -> Result<Vec<f64>, String> {
+    if v.len() == n {
+        Ok(v)
+    } else {
+        Err(format!(
+            "parameter '{name}' needs one value per joint ({n}), got {}",
+            v.len()
+        ))
+    }
+}
+
+/// 0 means "no bound" for the optional bounds.
+fn bound(v: f64) -> f64 {
+    if v == 0.0 { f64::INFINITY } else { v }
+}
+
+impl Config {
+    /// Build and validate the whole configuration. The error names the parameter.
+    pub fn from_source(src: &dyn Source) -> Result<Config, String> {
+        let joints = match src.get("joints") {
+            Some(V::StringArray(j)) => j,
+            other => {
+                return Err(format!(
+                    "parameter 'joints' must be a string array, got {other:?}"
+                ));
+            }
+        };
+        let n = joints.len();
+        if n == 0 {
+            return Err("parameter 'joints' needs at least one joint".into());
+        }
+        if let Some(dup) = joints
+            .iter()
+            .enumerate()
+            .find(|(i, j)| joints[..*i].contains(j))
+        {
+            return Err(format!("parameter 'joints' names '{}' twice", dup.1));
+        }
+        let controller = match get_s(src, "controller")?.as_str() {
+            "farc" => ControllerKind::Farc,
+            "pd" => ControllerKind::Pd,
+            other => return Err(format!("controller must be 'farc' or 'pd', got '{other}'")),
+        };
+        let gravity_mode = match get_s(src, "gravity_mode")?.as_str() {
+            "ground" => GravityMode::Ground,
+            "space" => GravityMode::Space,
+            other => {
+                return Err(format!(
+                    "gravity_mode must be 'ground' or 'space', got '{other}'"
+                ));
+            }
+        };
+        let limit: Vec<f64> = per_joint("torque_limit", get_fa(src, "torque_limit")?, n)?
+            .into_iter()
+            .map(bound)
+            .collect();
+        let inputs: Vec<usize> = match src.get("fuzzy.inputs") {
+            Some(V::IntegerArray(v)) => v.into_iter().map(|i| i as usize).collect(),
+            other => {
+                return Err(format!(
+                    "parameter 'fuzzy.inputs' must be an integer array, got {other:?}"
+                ));
+            }
+        };
+        let fuzzy = FuzzyConfig::uniform(
+            inputs,
+            &get_fa(src, "fuzzy.centres")?,
+            get_f(src, "fuzzy.width")?,
+        );
+        let mut farc = FarcParams::paper(n);
+        farc.alpha = per_joint("farc.alpha", get_fa(src, "farc.alpha")?, n)?;
+        farc.beta = get_f(src, "farc.beta")?;
+        farc.lambda = per_joint("farc.lambda", get_fa(src, "farc.lambda")?, n)?;
+        farc.lambda_u = get_f(src, "farc.lambda_u")?;
+        farc.lambda_w = get_f(src, "farc.lambda_w")?;
+        farc.epsilon = get_f(src, "farc.epsilon")?;
+        farc.eta0 = get_f(src, "farc.eta0")?;
+        farc.lambda0 = get_f(src, "farc.lambda0")?;
+        farc.delta0 = get_f(src, "farc.delta0")?;
+        farc.robustness.delta_min = get_f(src, "farc.delta_min")?;
+        farc.robustness.eps_hat_max = bound(get_f(src, "farc.eps_hat_max")?);
+        farc.robustness.theta_max = bound(get_f(src, "farc.theta_max")?);
+        farc.robustness.theta_leakage = get_f(src, "farc.theta_leakage")?;
+        farc.robustness.freeze_when_saturated = get_b(src, "farc.freeze_when_saturated")?;
+        farc.fuzzy_u = fuzzy.clone();
+        farc.fuzzy_w = fuzzy;
+        farc.torque_limit = limit.clone();
+        farc.validate().map_err(|e| e.to_string())?;
+        let mut pd = PdParams::paper();
+        pd.kp = per_joint("pd.kp", get_fa(src, "pd.kp")?, n)?;
+        pd.kd = per_joint("pd.kd", get_fa(src, "pd.kd")?, n)?;
+        pd.torque_limit = limit;
+        pd.gravity_compensation = gravity_mode == GravityMode::Ground;
+        if pd.gravity_model.links.len() != n {
+            // The PD's gravity model is Table 1's two-link arm.
+            if controller == ControllerKind::Pd && gravity_mode == GravityMode::Ground {
+                return Err(format!(
+                    "the PD baseline's gravity model is the paper's 2-link arm; with {n} joints use gravity_mode 'space' or controller 'farc'"
+                ));
+            }
+            pd.gravity_model.links = vec![pd.gravity_model.links[0]; n];
+            pd.gravity_compensation = false;
+        }
+        pd.validate().map_err(|e| e.to_string())?;
+        let trajectory = match get_s(src, "trajectory.kind")?.as_str() {
+            "circle" => {
+                let centre = get_fa(src, "trajectory.centre")?;
+                let ll = get_fa(src, "trajectory.link_lengths")?;
+                if centre.len() != 2 || ll.len() != 2 {
+                    return Err(
+                        "trajectory.centre and trajectory.link_lengths need two values".into(),
+                    );
+                }
+                TrajectoryConfig::Circle(Circle {
+                    centre: [centre[0], centre[1]],
+                    radius: get_f(src, "trajectory.radius")?,
+                    omega: get_f(src, "trajectory.omega")?,
+                    phase: 0.0,
+                    link_lengths: [ll[0], ll[1]],
+                    elbow: match get_s(src, "trajectory.elbow")?.as_str() {
+                        "positive" => Elbow::Positive,
+                        "negative" => Elbow::Negative,
+                        other => {
+                            return Err(format!(
+                                "trajectory.elbow must be 'positive' or 'negative', got '{other}'"
+                            ));
+                        }
+                    },
+                })
+            }
+            "hold" => TrajectoryConfig::Hold(JointHold {
+                q: per_joint("trajectory.hold_q", get_fa(src, "trajectory.hold_q")?, n)?,
+            }),
+            other => {
+                return Err(format!(
+                    "trajectory.kind must be 'circle' or 'hold', got '{other}'"
+                ));
+            }
+        };
+        trajectory.validate(n).map_err(|e| e.to_string())?;
+        Ok(Config {
+            controller,
+            gravity_mode,
+            rate_hz: u32::try_from(get_i(src, "rate_hz")?)
+                .map_err(|_| "rate_hz out of range".to_string())?,
+            joints,
+            state_timeout_s: get_f(src, "state_timeout")?,
+            use_sim_time: get_b(src, "use_sim_time")?,
+            monitor_every: u32::try_from(get_i(src, "monitor_every")?)
+                .map_err(|_| "monitor_every out of range".to_string())?,
+            diagnostics_period_s: get_f(src, "diagnostics_period")?,
+            spin_margin_us: u32::try_from(get_i(src, "spin_margin_us")?)
+                .map_err(|_| "spin_margin_us out of range".to_string())?,
+            farc,
+            pd,
+            trajectory,
+        })
+    }
+}
+
+/// The node's validator: a change is accepted only if the whole configuration it leads to
+/// is valid.
+pub fn validator() -> Validator {
+    Box::new(|store, changes| {
+        Config::from_source(&Overlay {
+            base: store,
+            changes,
+        })
+        .map(|_| ())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ros_node::params::accept_all;
+
+    fn store(overrides: Vec<(String, V)>) -> ParameterStore {
+        ParameterStore::new(declarations(), overrides, &accept_all()).unwrap()
+    }
+
+    #[test]
+    fn defaults_are_the_paper_setting_with_the_default_variant() {
+        let c = Config::from_source(&store(vec![])).unwrap();
+        assert_eq!(c.farc, FarcParams::paper(2));
+        assert_eq!(c.controller, ControllerKind::Farc);
+        assert_eq!(c.trajectory, TrajectoryConfig::default());
+        assert_eq!(c.rate_hz, 1000);
+    }
+
+    #[test]
+    fn invalid_values_are_rejected_with_the_parameter_name() {
+        let st = store(vec![]);
+        let check = |name: &str, v: V| {
+            let changes = vec![(name.to_string(), v)];
+            Config::from_source(&Overlay {
+                base: &st,
+                changes: &changes,
+            })
+            .unwrap_err()
+        };
+        assert!(check("gravity_mode", s("moon")).contains("gravity_mode"));
+        assert!(check("farc.alpha", da(&[500.0])).contains("farc.alpha"));
+        assert!(check("torque_limit", da(&[1.0, 2.0, 3.0])).contains("torque_limit"));
+        assert!(check("controller", s("lqr")).contains("controller"));
+    }
+
+    #[test]
+    fn as_printed_is_expressible() {
+        let st = store(vec![
+            ("farc.epsilon".into(), d(0.001)),
+            ("farc.delta_min".into(), d(0.0)),
+            ("farc.eps_hat_max".into(), d(0.0)),
+            ("farc.theta_max".into(), d(0.0)),
+            ("farc.freeze_when_saturated".into(), V::Boolean(false)),
+        ]);
+        let c = Config::from_source(&st).unwrap();
+        assert_eq!(c.farc, FarcParams::paper_as_printed(2));
+    }
+}

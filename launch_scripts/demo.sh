@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# The main demo, on a fresh machine: build both nodes, start them on loopback
+# (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST), track the paper's circle on the ground for 10 s,
+# switch the plant to space through its parameter service, 10 s more, print a summary
+# table of the tracking errors of this run, stop everything.
+#   launch_scripts/demo.sh [--ground S] [--space S]
+# Logs: out/demo/plant_sim.log, out/demo/farc_controller.log.
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+repo="$here/.."
+cd "$repo"
+
+"$here/setup_python.sh" >/dev/null
+echo "building the nodes (release) ..."
+cargo build --release -q -p plant_sim --bin plant_sim -p farc_controller --bin farc_controller
+
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
+mkdir -p out/demo
+pids=()
+cleanup() {
+    for p in "${pids[@]}"; do kill -INT "$p" 2>/dev/null || true; done
+    for p in "${pids[@]}"; do wait "$p" 2>/dev/null || true; done
+}
+trap cleanup EXIT
+
+target/release/plant_sim --ros-args --params-file "$here/params/plant_sim.yaml" >out/demo/plant_sim.log 2>&1 &
+pids+=($!)
+target/release/farc_controller --ros-args --params-file "$here/params/farc_controller.yaml" >out/demo/farc_controller.log 2>&1 &
+pids+=($!)
+echo "nodes started on ROS_DOMAIN_ID=$ROS_DOMAIN_ID (loopback only)"
+
+# shellcheck source=python_env.sh
+source "$here/python_env.sh"
+python "$here/demo_driver.py" "$@"

@@ -1,0 +1,190 @@
+"""Drive the main demo as a ROS 2 user would, with rclpy: watch the tracking on the ground,
+switch the plant to orbit through its parameter service, watch again, print a summary.
+
+Run by launch_scripts/demo.sh (which starts the nodes); usable alone against running nodes:
+    python launch_scripts/demo_driver.py --ground 10 --space 10
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+LINKS = (1.0, 1.0)  # Table 1: a + b per link (m)
+
+
+def fk(q):
+    x = y = phi = 0.0
+    for length, qi in zip(LINKS, q):
+        phi += qi
+        x += length * math.cos(phi)
+        y += length * math.sin(phi)
+    return x, y
+
+
+class Phase:
+    def __init__(self, name: str):
+        self.name = name
+        self.t_start = time.monotonic()
+        self.samples: list[tuple[float, list[float], float]] = []  # (t, e, task error)
+
+    def add(self, e: list[float], q_ref: list[float]):
+        q = [r - ei for r, ei in zip(q_ref, e)]
+        (xr, yr), (x, y) = fk(q_ref), fk(q)
+        self.samples.append((time.monotonic() - self.t_start, e, math.hypot(xr - x, yr - y)))
+
+    def stats(self, skip: float):
+        s = [x for x in self.samples if x[0] >= skip]
+        if not s:
+            return None
+        n = len(s)
+        joints = len(s[0][1])
+        return {
+            "n": n,
+            "task_rms": math.sqrt(sum(x[2] ** 2 for x in s) / n),
+            "task_max": max(x[2] for x in s),
+            "joint_rms": [math.sqrt(sum(x[1][j] ** 2 for x in s) / n) for j in range(joints)],
+            "joint_max": [max(abs(x[1][j]) for x in s) for j in range(joints)],
+        }
+
+
+class Driver(Node):
+    def __init__(self, plant: str, controller: str):
+        super().__init__("farc_demo_driver")
+        self.phase: Phase | None = None
+        self.pending_ref: dict[tuple[int, int], list[float]] = {}
+        self.pending_err: dict[tuple[int, int], list[float]] = {}
+        self.joint_states = 0
+        self.base_pose = None
+        self.diag: dict[str, dict[str, str]] = {}
+        self.create_subscription(JointState, "/farc_controller/reference", self.on_ref, 100)
+        self.create_subscription(JointState, "/farc_controller/tracking_error", self.on_err, 100)
+        self.create_subscription(JointState, "/joint_states", self.on_js, 10)
+        self.create_subscription(Odometry, "/plant_sim/base_odometry", self.on_odom, 10)
+        self.create_subscription(DiagnosticArray, "/diagnostics", self.on_diag, 10)
+        self.set_params = self.create_client(SetParameters, f"{plant}/set_parameters")
+        self.controller = controller
+
+    def on_js(self, _msg):
+        self.joint_states += 1
+
+    def on_odom(self, msg: Odometry):
+        p = msg.pose.pose.position
+        self.base_pose = (p.x, p.y, 2.0 * math.atan2(msg.pose.pose.orientation.z, msg.pose.pose.orientation.w))
+
+    def on_diag(self, msg: DiagnosticArray):
+        for st in msg.status:
+            self.diag[st.name] = {kv.key: kv.value for kv in st.values} | {"_message": st.message}
+
+    def _pair(self, key, mine, other, is_ref: bool):
+        if key in other:
+            ref, err = (mine, other.pop(key)) if is_ref else (other.pop(key), mine)
+            if self.phase is not None:
+                self.phase.add(list(err), list(ref))
+        else:
+            (self.pending_ref if is_ref else self.pending_err)[key] = mine
+            if len(self.pending_ref) + len(self.pending_err) > 1000:
+                self.pending_ref.clear()
+                self.pending_err.clear()
+
+    def on_ref(self, msg: JointState):
+        key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        self._pair(key, list(msg.position), self.pending_err, True)
+
+    def on_err(self, msg: JointState):
+        key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        self._pair(key, list(msg.position), self.pending_ref, False)
+
+    def spin_for(self, seconds: float):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            rclpy.spin_once(self, timeout_sec=0.05)
+
+    def switch(self, mode: str) -> bool:
+        if not self.set_params.wait_for_service(timeout_sec=10.0):
+            print("parameter service of the plant not found", file=sys.stderr)
+            return False
+        self.spin_for(0.2)  # Fast DDS: the first response lags without a short spin
+        req = SetParameters.Request()
+        req.parameters = [
+            Parameter(name="gravity_mode", value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=mode))
+        ]
+        fut = self.set_params.call_async(req)
+        rclpy.spin_until_future_complete(self, fut, timeout_sec=10.0)
+        if not fut.done() or fut.result() is None:
+            print("set_parameters timed out", file=sys.stderr)
+            return False
+        r = fut.result().results[0]
+        if not r.successful:
+            print(f"set_parameters refused: {r.reason}", file=sys.stderr)
+        return r.successful
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--ground", type=float, default=10.0, help="seconds on the ground")
+    ap.add_argument("--space", type=float, default=10.0, help="seconds in orbit after the switch")
+    ap.add_argument("--skip", type=float, default=2.0, help="seconds of each phase left out of the 'settled' rows")
+    ap.add_argument("--plant", default="/plant_sim")
+    ap.add_argument("--controller", default="/farc_controller")
+    ap.add_argument("--wait", type=float, default=30.0, help="seconds to wait for the nodes")
+    args = ap.parse_args()
+    rclpy.init()
+    d = Driver(args.plant, args.controller)
+    try:
+        end = time.monotonic() + args.wait
+        while (d.joint_states == 0 or not d.pending_ref) and time.monotonic() < end:
+            rclpy.spin_once(d, timeout_sec=0.05)
+        if d.joint_states == 0:
+            print("no /joint_states: is plant_sim running on this ROS_DOMAIN_ID?", file=sys.stderr)
+            return 1
+        print(f"tracking the circle on the ground for {args.ground:.0f} s ...", flush=True)
+        ground = Phase("ground")
+        d.phase = ground
+        d.spin_for(args.ground)
+        print("switching the plant to space (gravity_mode := space) ...", flush=True)
+        if not d.switch("space"):
+            return 1
+        space = Phase("space")
+        d.phase = space
+        d.spin_for(args.space)
+        d.phase = None
+        rows = []
+        for ph, length in ((ground, args.ground), (space, args.space)):
+            for label, skip in (("whole phase", 0.0), (f"after {args.skip:.0f} s", args.skip)):
+                st = ph.stats(skip)
+                if st:
+                    rows.append((f"{ph.name}, {label}", st))
+        print()
+        print("| phase | samples | task RMS (mm) | task max (mm) | q1 RMS (mrad) | q2 RMS (mrad) | joint max (mrad) |")
+        print("|---|---|---|---|---|---|---|")
+        for label, st in rows:
+            print(
+                f"| {label} | {st['n']} | {st['task_rms'] * 1e3:.3f} | {st['task_max'] * 1e3:.3f} | "
+                f"{st['joint_rms'][0] * 1e3:.3f} | {st['joint_rms'][1] * 1e3:.3f} | {max(st['joint_max']) * 1e3:.3f} |"
+            )
+        if d.base_pose:
+            print(f"\nbase pose at the end (orbit frame): x0 = {d.base_pose[0]:.4f} m, y0 = {d.base_pose[1]:.4f} m, theta0 = {d.base_pose[2]:.4f} rad")
+        for name, kv in d.diag.items():
+            keys = ("state", "overruns", "dropped_inputs", "step_failures", "period_error_max_us", "exec_time_mean_us",
+                    "dropped_commands", "command_timeouts", "gravity_mode")
+            shown = ", ".join(f"{k}={kv[k]}" for k in keys if k in kv)
+            print(f"{name}: {kv.get('_message', '')} ({shown})")
+        return 0
+    finally:
+        d.destroy_node()
+        rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

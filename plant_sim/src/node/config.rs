@@ -1,0 +1,238 @@
+//! The plant node's parameters: one declaration table and the typed configuration.
+
+use plant_sim::{ArmParams, Mode, PAPER_CIRCLE_START_Q, PAPER_CIRCLE_START_QD};
+use ros_node::params::{ParamDecl, ParameterStore, Validator};
+use ros2_client::ParameterValue as V;
+
+/// The typed configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Config {
+    pub gravity_mode: Mode,
+    pub rate_hz: u32,
+    pub max_substep_s: f64,
+    pub joints: Vec<String>,
+    pub arm: ArmParams,
+    pub initial_positions: Vec<f64>,
+    pub initial_velocities: Vec<f64>,
+    pub command_timeout_s: f64,
+    pub lockstep: bool,
+    pub wait_for_first_command: bool,
+    pub publish_odometry: bool,
+    pub publish_end_effector: bool,
+    pub aux_every: u32,
+    pub diagnostics_period_s: f64,
+}
+
+/// The declaration table.
+pub fn declarations() -> Vec<ParamDecl> {
+    let g = ArmParams::paper().gravity;
+    vec![
+        ParamDecl::new(
+            "gravity_mode",
+            V::String("ground".into()),
+            "Dynamic model: ground (fixed base, gravity, Eq. 1) or space (free-floating base, no gravity, Eq. 5). Ground to space keeps q, qd and releases the base at rest; space to ground clamps the base where it is.",
+        )
+        .constraints("one of: ground, space"),
+        ParamDecl::new("rate_hz", V::Integer(1000), "Joint-state publication rate [Hz] (in lockstep: the period each command advances).")
+            .integer_range(1, 20_000, 0)
+            .read_only(),
+        ParamDecl::new(
+            "max_substep",
+            V::Double(2.5e-4),
+            "Longest RK4 step [s]; the plant integrates up to each command arrival and each publication in steps no longer than this.",
+        )
+        .float_range(1e-6, 0.01, 0.0),
+        ParamDecl::new(
+            "joints",
+            V::StringArray(vec!["joint1".into(), "joint2".into()]),
+            "Joint names, base to tip; data[i] of a command is the torque for joints[i].",
+        )
+        .read_only(),
+        ParamDecl::new(
+            "arm_file",
+            V::String(String::new()),
+            "Arm parameters (TOML, format of plant_sim/config/paper_arm.toml); empty = the paper's Table 1 arm.",
+        )
+        .read_only(),
+        ParamDecl::new("gravity", V::DoubleArray(g.to_vec()), "Gravity of the ground model in the inertial frame [m/s^2]; overrides the arm file.")
+            .read_only(),
+        ParamDecl::new(
+            "initial_positions",
+            V::DoubleArray(PAPER_CIRCLE_START_Q.to_vec()),
+            "Initial joint angles [rad] (default: the start of the Table 2 circle).",
+        )
+        .read_only(),
+        ParamDecl::new(
+            "initial_velocities",
+            V::DoubleArray(PAPER_CIRCLE_START_QD.to_vec()),
+            "Initial joint rates [rad/s] (default: the start of the Table 2 circle).",
+        )
+        .read_only(),
+        ParamDecl::new(
+            "command_timeout",
+            V::Double(0.1),
+            "Apply zero torque when no valid command arrived for this long [s] (wall time; not in lockstep).",
+        )
+        .float_range(1e-4, 3600.0, 0.0),
+        ParamDecl::new(
+            "lockstep",
+            V::Boolean(false),
+            "Simulate in lockstep: publish /clock and the state, wait for one command, advance exactly one period.",
+        )
+        .read_only(),
+        ParamDecl::new(
+            "wait_for_first_command",
+            V::Boolean(true),
+            "Hold the arm at its initial state (simulated time frozen) until the first valid command arrives, as brakes released when a controller starts.",
+        )
+        .read_only(),
+        ParamDecl::new("publish_odometry", V::Boolean(true), "Publish the base pose and twist (nav_msgs/Odometry) in the space model."),
+        ParamDecl::new("publish_end_effector", V::Boolean(true), "Publish the end-effector position (geometry_msgs/PointStamped, arm base frame)."),
+        ParamDecl::new("aux_every", V::Integer(10), "Publish odometry and end effector every this many state publications.")
+            .integer_range(1, 100_000, 0),
+        ParamDecl::new("diagnostics_period", V::Double(1.0), "Period of /diagnostics [s] (wall time).").float_range(0.01, 3600.0, 0.0),
+    ]
+}
+
+fn arr(v: Option<V>, name: &str) -> Result<Vec<f64>, String> {
+    match v {
+        Some(V::DoubleArray(a)) => Ok(a),
+        Some(V::IntegerArray(a)) => Ok(a.into_iter().map(|x| x as f64).collect()),
+        other => Err(format!(
+            "parameter '{name}' must be a double array, got {other:?}"
+        )),
+    }
+}
+
+fn get(store: &ParameterStore, changes: &[(String, V)], name: &str) -> Option<V> {
+    changes
+        .iter()
+        .rev()
+        .find(|(n, _)| n == name)
+        .map(|(_, v)| v.clone())
+        .or_else(|| store.get(name))
+}
+
+impl Config {
+    /// Build and validate the configuration from the store with `changes` on top.
+    pub fn build(store: &ParameterStore, changes: &[(String, V)]) -> Result<Config, String> {
+        let g = |name: &str| get(store, changes, name);
+        let f = |name: &str| match g(name) {
+            Some(V::Double(v)) => Ok(v),
+            other => Err(format!(
+                "parameter '{name}' must be a double, got {other:?}"
+            )),
+        };
+        let i = |name: &str| match g(name) {
+            Some(V::Integer(v)) => {
+                u32::try_from(v).map_err(|_| format!("parameter '{name}' out of range"))
+            }
+            other => Err(format!(
+                "parameter '{name}' must be an integer, got {other:?}"
+            )),
+        };
+        let b = |name: &str| match g(name) {
+            Some(V::Boolean(v)) => Ok(v),
+            other => Err(format!("parameter '{name}' must be a bool, got {other:?}")),
+        };
+        let gravity_mode: Mode = match g("gravity_mode") {
+            Some(V::String(s)) => s
+                .parse()
+                .map_err(|e: plant_sim::PlantError| e.to_string())?,
+            other => return Err(format!("gravity_mode must be a string, got {other:?}")),
+        };
+        let joints = match g("joints") {
+            Some(V::StringArray(j)) => j,
+            other => {
+                return Err(format!(
+                    "parameter 'joints' must be a string array, got {other:?}"
+                ));
+            }
+        };
+        let mut arm = match g("arm_file") {
+            Some(V::String(path)) if path.is_empty() => ArmParams::paper(),
+            Some(V::String(path)) => {
+                let text = std::fs::read_to_string(&path)
+                    .map_err(|e| format!("arm_file '{path}': {e}"))?;
+                ArmParams::from_toml_str(&text).map_err(|e| format!("arm_file '{path}': {e}"))?
+            }
+            other => return Err(format!("arm_file must be a string, got {other:?}")),
+        };
+        let gravity = arr(g("gravity"), "gravity")?;
+        if gravity.len() != 2 {
+            return Err(format!(
+                "parameter 'gravity' needs 2 values [gx, gy], got {}",
+                gravity.len()
+            ));
+        }
+        arm.gravity = [gravity[0], gravity[1]];
+        arm.validate().map_err(|e| e.to_string())?;
+        let n = arm.n();
+        if joints.len() != n {
+            return Err(format!(
+                "parameter 'joints' names {} joints, the arm has {n}",
+                joints.len()
+            ));
+        }
+        if let Some((_, dup)) = joints
+            .iter()
+            .enumerate()
+            .find(|(k, j)| joints[..*k].contains(j))
+        {
+            return Err(format!("parameter 'joints' names '{dup}' twice"));
+        }
+        let q0 = arr(g("initial_positions"), "initial_positions")?;
+        let qd0 = arr(g("initial_velocities"), "initial_velocities")?;
+        for (name, v) in [("initial_positions", &q0), ("initial_velocities", &qd0)] {
+            if v.len() != n || v.iter().any(|x| !x.is_finite()) {
+                return Err(format!(
+                    "parameter '{name}' needs {n} finite values, got {v:?}"
+                ));
+            }
+        }
+        Ok(Config {
+            gravity_mode,
+            rate_hz: i("rate_hz")?,
+            max_substep_s: f("max_substep")?,
+            joints,
+            arm,
+            initial_positions: q0,
+            initial_velocities: qd0,
+            command_timeout_s: f("command_timeout")?,
+            lockstep: b("lockstep")?,
+            wait_for_first_command: b("wait_for_first_command")?,
+            publish_odometry: b("publish_odometry")?,
+            publish_end_effector: b("publish_end_effector")?,
+            aux_every: i("aux_every")?,
+            diagnostics_period_s: f("diagnostics_period")?,
+        })
+    }
+}
+
+/// Accept a change only if the configuration it leads to is valid.
+pub fn validator() -> Validator {
+    Box::new(|store, changes| Config::build(store, changes).map(|_| ()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ros_node::params::accept_all;
+
+    #[test]
+    fn defaults_and_rejections() {
+        let store = ParameterStore::new(declarations(), vec![], &accept_all()).unwrap();
+        let c = Config::build(&store, &[]).unwrap();
+        assert_eq!(c.arm, ArmParams::paper());
+        assert_eq!(c.gravity_mode, Mode::Ground);
+        let bad = Config::build(&store, &[("gravity_mode".into(), V::String("moon".into()))])
+            .unwrap_err();
+        assert!(bad.contains("moon"), "{bad}");
+        let bad = Config::build(
+            &store,
+            &[("joints".into(), V::StringArray(vec!["a".into()]))],
+        )
+        .unwrap_err();
+        assert!(bad.contains("joints"), "{bad}");
+    }
+}

@@ -1,0 +1,419 @@
+//! The simulation thread: integrates the arm, applies each command as soon as it arrives,
+//! publishes the state at a fixed rate (or in lockstep).
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender};
+use std::time::{Duration, Instant};
+
+use anyhow::Result;
+use futures::StreamExt;
+use msgs::{
+    Clock, DiagnosticArray, DiagnosticStatus, Float64MultiArray, Header, JointState, KeyValue,
+    Odometry, Point, PointStamped, Quaternion, Time,
+};
+use plant_sim::{Mode, Plant};
+use ros_node::joints::{Throttle, check_command};
+use ros_node::params::{Changes, ParameterStore};
+use ros2_client::{Publisher, Subscription};
+use tokio::sync::mpsc::UnboundedReceiver;
+
+use crate::config::Config;
+
+/// Most joints (fixed-size command buffers).
+pub const MAX_JOINTS: usize = 16;
+
+/// A validated command, as the subscriber hands it over.
+#[derive(Clone, Copy, Debug)]
+pub struct Command {
+    pub tau: [f64; MAX_JOINTS],
+}
+
+/// The publishers, owned by the simulation thread.
+pub struct Io {
+    pub state_pub: Publisher<JointState>,
+    pub clock_pub: Option<Publisher<Clock>>,
+    pub odometry_pub: Publisher<Odometry>,
+    pub end_effector_pub: Publisher<PointStamped>,
+    pub diagnostics_pub: Publisher<DiagnosticArray>,
+}
+
+/// Command counters.
+#[derive(Default, Debug)]
+pub struct Counters {
+    pub accepted: AtomicU64,
+    pub bad_length: AtomicU64,
+    pub non_finite: AtomicU64,
+    pub receive_errors: AtomicU64,
+    pub overflow: AtomicU64,
+}
+
+/// Receives commands, checks them (forward_command_controller's rules: wrong length or a
+/// non-finite value is dropped with a throttled warning) and hands them to the simulation.
+pub async fn command_task(
+    sub: Subscription<Float64MultiArray>,
+    n: usize,
+    tx: SyncSender<Command>,
+    counters: Arc<Counters>,
+) {
+    let mut throttle = Throttle::new(Duration::from_secs(1));
+    let mut stream = std::pin::pin!(sub.async_stream());
+    while let Some(item) = stream.next().await {
+        let msg = match item {
+            Ok((m, _)) => m,
+            Err(e) => {
+                counters.receive_errors.fetch_add(1, Ordering::Relaxed);
+                if let Some(s) = throttle.ready(Instant::now()) {
+                    log::warn!("command receive error: {e:?} ({s} more suppressed)");
+                }
+                continue;
+            }
+        };
+        match check_command(&msg, n) {
+            Ok(data) => {
+                let mut cmd = Command {
+                    tau: [0.0; MAX_JOINTS],
+                };
+                cmd.tau[..n].copy_from_slice(data);
+                counters.accepted.fetch_add(1, Ordering::Relaxed);
+                if tx.try_send(cmd).is_err() {
+                    counters.overflow.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+            Err(rej) => {
+                let c = if rej.kind() == "bad_length" {
+                    &counters.bad_length
+                } else {
+                    &counters.non_finite
+                };
+                c.fetch_add(1, Ordering::Relaxed);
+                if let Some(s) = throttle.ready(Instant::now()) {
+                    log::warn!("dropped a command: {rej} ({s} more suppressed)");
+                }
+            }
+        }
+    }
+}
+
+/// The simulation and its bookkeeping.
+pub struct Sim {
+    pub cfg: Config,
+    pub io: Io,
+    pub plant: Plant,
+    pub tau: Vec<f64>,
+    pub counters: Arc<Counters>,
+    pub hardware_id: String,
+    published: u64,
+    timeouts: u64,
+    integration_failures: u64,
+    publish_failures: u64,
+    overruns: u64,
+    holding_zero: bool,
+    diag_due: Instant,
+    mode_switches: u64,
+}
+
+fn quat_z(theta: f64) -> Quaternion {
+    let (s, c) = (0.5 * theta).sin_cos();
+    Quaternion {
+        x: 0.0,
+        y: 0.0,
+        z: s,
+        w: c,
+    }
+}
+
+impl Sim {
+    pub fn new(cfg: Config, io: Io, counters: Arc<Counters>, hardware_id: String) -> Result<Self> {
+        let mut plant = Plant::new(cfg.arm.clone(), cfg.gravity_mode)?;
+        plant.reset(&cfg.initial_positions, &cfg.initial_velocities)?;
+        let n = plant.n();
+        Ok(Sim {
+            tau: vec![0.0; n],
+            plant,
+            cfg,
+            io,
+            counters,
+            hardware_id,
+            published: 0,
+            timeouts: 0,
+            integration_failures: 0,
+            publish_failures: 0,
+            overruns: 0,
+            holding_zero: true,
+            diag_due: Instant::now(),
+            mode_switches: 0,
+        })
+    }
+
+    fn apply_changes(&mut self, changes: &mut UnboundedReceiver<Changes>, store: &ParameterStore) {
+        let mut any = false;
+        while let Ok(c) = changes.try_recv() {
+            for (name, value) in &c {
+                log::info!("parameter {name} = {value:?}");
+            }
+            any = true;
+        }
+        if !any {
+            return;
+        }
+        match Config::build(store, &[]) {
+            Ok(cfg) => {
+                if cfg.gravity_mode != self.plant.mode() {
+                    log::info!(
+                        "switching the model: {} -> {}",
+                        self.plant.mode(),
+                        cfg.gravity_mode
+                    );
+                    self.plant.set_mode(cfg.gravity_mode);
+                    self.mode_switches += 1;
+                }
+                self.cfg = cfg;
+            }
+            Err(e) => log::error!("parameters rejected after acceptance: {e}"),
+        }
+    }
+
+    /// Integrate from the plant's time to `t` [s] with the held torque.
+    fn integrate_to(&mut self, t: f64) {
+        let h = t - self.plant.t();
+        if h <= 0.0 {
+            return;
+        }
+        let sub = (h / self.cfg.max_substep_s).ceil().max(1.0) as u32;
+        if let Err(e) = self.plant.step(&self.tau, h, sub) {
+            self.integration_failures += 1;
+            log::error!("integration failed at t = {:.4} s: {e}", self.plant.t());
+        }
+    }
+
+    fn stamp(&self) -> Time {
+        Time::from_nanos((self.plant.t() * 1e9).round() as i64)
+    }
+
+    fn publish_state(&mut self) {
+        let stamp = self.stamp();
+        let header = Header::new(stamp, "");
+        let js = JointState {
+            header: header.clone(),
+            name: self.cfg.joints.clone(),
+            position: self.plant.q().to_vec(),
+            velocity: self.plant.qd().to_vec(),
+            effort: self.tau.clone(),
+        };
+        if self.io.state_pub.publish(js).is_err() {
+            self.publish_failures += 1;
+        }
+        if let Some(clock) = &self.io.clock_pub
+            && clock.publish(Clock { clock: stamp }).is_err()
+        {
+            self.publish_failures += 1;
+        }
+        self.published += 1;
+        if !self.published.is_multiple_of(u64::from(self.cfg.aux_every)) {
+            return;
+        }
+        if self.cfg.publish_odometry && self.plant.mode() == Mode::Space {
+            let [x, y, th] = self.plant.base_pose();
+            let [vx, vy, w] = self.plant.base_twist();
+            let (s, c) = th.sin_cos();
+            let mut odom = Odometry {
+                header: Header::new(stamp, "orbit"),
+                child_frame_id: "base".into(),
+                ..Default::default()
+            };
+            odom.pose.pose.position = Point { x, y, z: 0.0 };
+            odom.pose.pose.orientation = quat_z(th);
+            // Twist in the child (base) frame, as nav_msgs/Odometry specifies.
+            odom.twist.twist.linear.x = c * vx + s * vy;
+            odom.twist.twist.linear.y = -s * vx + c * vy;
+            odom.twist.twist.angular.z = w;
+            if self.io.odometry_pub.publish(odom).is_err() {
+                self.publish_failures += 1;
+            }
+        }
+        if self.cfg.publish_end_effector {
+            let [x, y] = self.plant.end_effector_in_base();
+            let ee = PointStamped {
+                header: Header::new(stamp, "arm_base"),
+                point: Point { x, y, z: 0.0 },
+            };
+            if self.io.end_effector_pub.publish(ee).is_err() {
+                self.publish_failures += 1;
+            }
+        }
+    }
+
+    fn diagnostics(&mut self) {
+        let now = Instant::now();
+        if now < self.diag_due {
+            return;
+        }
+        self.diag_due = now + Duration::from_secs_f64(self.cfg.diagnostics_period_s);
+        let c = &self.counters;
+        let dropped = c.bad_length.load(Ordering::Relaxed) + c.non_finite.load(Ordering::Relaxed);
+        let (level, message) = if self.integration_failures > 0 {
+            (
+                DiagnosticStatus::ERROR,
+                format!("{} integration failures", self.integration_failures),
+            )
+        } else if self.holding_zero {
+            (
+                DiagnosticStatus::WARN,
+                "no recent command: applying zero torque".to_string(),
+            )
+        } else {
+            (
+                DiagnosticStatus::OK,
+                format!("simulating ({})", self.plant.mode()),
+            )
+        };
+        let mut status =
+            DiagnosticStatus::new(level, format!("{}: simulation", self.hardware_id), message);
+        status.hardware_id = self.hardware_id.clone();
+        status.values = vec![
+            KeyValue::new("gravity_mode", self.plant.mode().as_str()),
+            KeyValue::new("sim_time_s", format!("{:.6}", self.plant.t())),
+            KeyValue::new("states_published", self.published.to_string()),
+            KeyValue::new(
+                "commands_accepted",
+                c.accepted.load(Ordering::Relaxed).to_string(),
+            ),
+            KeyValue::new("dropped_commands", dropped.to_string()),
+            KeyValue::new(
+                "dropped_bad_length",
+                c.bad_length.load(Ordering::Relaxed).to_string(),
+            ),
+            KeyValue::new(
+                "dropped_non_finite",
+                c.non_finite.load(Ordering::Relaxed).to_string(),
+            ),
+            KeyValue::new("command_timeouts", self.timeouts.to_string()),
+            KeyValue::new("applying_zero_torque", self.holding_zero.to_string()),
+            KeyValue::new(
+                "integration_failures",
+                self.integration_failures.to_string(),
+            ),
+            KeyValue::new("publish_failures", self.publish_failures.to_string()),
+            KeyValue::new("overruns", self.overruns.to_string()),
+            KeyValue::new("mode_switches", self.mode_switches.to_string()),
+        ];
+        let msg = DiagnosticArray {
+            header: Header::new(self.stamp(), ""),
+            status: vec![status],
+        };
+        if self.io.diagnostics_pub.publish(msg).is_err() {
+            self.publish_failures += 1;
+        }
+    }
+
+    fn take(&mut self, cmd: &Command) {
+        let n = self.tau.len();
+        self.tau.copy_from_slice(&cmd.tau[..n]);
+        self.holding_zero = false;
+    }
+
+    /// Real time: the simulated time follows the wall clock from the start.
+    pub fn run_wall(
+        &mut self,
+        commands: Receiver<Command>,
+        mut changes: UnboundedReceiver<Changes>,
+        store: &ParameterStore,
+        stop: &AtomicBool,
+    ) -> Result<()> {
+        let period = Duration::from_secs_f64(1.0 / f64::from(self.cfg.rate_hz));
+        // With `wait_for_first_command` the arm is held (time frozen) until a controller
+        // speaks, like brakes released at start-up; otherwise it runs from the start.
+        let mut start: Option<Instant> = (!self.cfg.wait_for_first_command)
+            .then(|| Instant::now() - Duration::from_secs_f64(self.plant.t()));
+        let mut next_pub = Instant::now();
+        let mut last_cmd = Instant::now();
+        while !stop.load(Ordering::SeqCst) {
+            let now = Instant::now();
+            let wait = next_pub
+                .saturating_duration_since(now)
+                .min(Duration::from_millis(10));
+            match commands.recv_timeout(wait) {
+                Ok(cmd) => {
+                    let now = Instant::now();
+                    let t0 =
+                        *start.get_or_insert_with(|| now - Duration::from_secs_f64(self.plant.t()));
+                    self.integrate_to((now - t0).as_secs_f64());
+                    self.take(&cmd);
+                    last_cmd = now;
+                }
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => std::thread::sleep(wait),
+            }
+            self.apply_changes(&mut changes, store);
+            let now = Instant::now();
+            if let Some(t0) = start
+                && !self.holding_zero
+                && now.duration_since(last_cmd).as_secs_f64() > self.cfg.command_timeout_s
+            {
+                self.integrate_to((now - t0).as_secs_f64());
+                self.tau.fill(0.0);
+                self.holding_zero = true;
+                self.timeouts += 1;
+                log::warn!(
+                    "no command for {:.3} s: applying zero torque",
+                    self.cfg.command_timeout_s
+                );
+            }
+            if now >= next_pub {
+                if let Some(t0) = start {
+                    self.integrate_to((next_pub.max(t0) - t0).as_secs_f64());
+                }
+                self.publish_state();
+                next_pub += period;
+                if Instant::now() > next_pub {
+                    let late = (Instant::now() - next_pub).as_nanos();
+                    let k = late.div_ceil(period.as_nanos()) as u32;
+                    self.overruns += u64::from(k);
+                    next_pub += period * k;
+                }
+                self.diagnostics();
+            }
+        }
+        Ok(())
+    }
+
+    /// Lockstep: publish /clock and the state, wait for one command, advance one period.
+    /// If no command comes for a second, the state is published again (a controller that
+    /// joined late, or a lost sample).
+    pub fn run_lockstep(
+        &mut self,
+        commands: Receiver<Command>,
+        mut changes: UnboundedReceiver<Changes>,
+        store: &ParameterStore,
+        stop: &AtomicBool,
+    ) -> Result<()> {
+        let dt = 1.0 / f64::from(self.cfg.rate_hz);
+        self.publish_state();
+        let mut waited = Instant::now();
+        while !stop.load(Ordering::SeqCst) {
+            match commands.recv_timeout(Duration::from_millis(20)) {
+                Ok(cmd) => {
+                    self.apply_changes(&mut changes, store);
+                    self.take(&cmd);
+                    let sub = (dt / self.cfg.max_substep_s).ceil().max(1.0) as u32;
+                    if let Err(e) = self.plant.step(&self.tau, dt, sub) {
+                        self.integration_failures += 1;
+                        log::error!("integration failed: {e}");
+                    }
+                    self.publish_state();
+                    waited = Instant::now();
+                }
+                Err(_) => {
+                    self.apply_changes(&mut changes, store);
+                    if waited.elapsed() > Duration::from_secs(1) {
+                        self.publish_state();
+                        waited = Instant::now();
+                    }
+                }
+            }
+            self.diagnostics();
+        }
+        Ok(())
+    }
+}
