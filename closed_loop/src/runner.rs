@@ -101,6 +101,9 @@ pub struct Scenario {
     /// Added to `q_ref(0)` to get the initial joint angles [rad]; the initial rates are
     /// `qd_ref(0)`. Zero = start on the reference (the paper's setting).
     pub initial_error: Vec<f64>,
+    /// If set, the exact initial `(q, qd)` instead of `q_ref(0) + initial_error`,
+    /// `qd_ref(0)` (to replay a run that started elsewhere, e.g. a DDS node).
+    pub initial_state: Option<(Vec<f64>, Vec<f64>)>,
     pub noise: Option<Noise>,
     /// Whole control periods between measurement and use (transport delay).
     pub delay_periods: usize,
@@ -121,6 +124,7 @@ impl Scenario {
             substeps: 1,
             schedule,
             initial_error: vec![0.0; 2],
+            initial_state: None,
             noise: None,
             delay_periods: 0,
             arm: ArmParams::paper(),
@@ -266,13 +270,19 @@ pub fn run_with(
     let mut plant = Plant::new(scenario.arm.clone(), scenario.schedule.mode_at(0.0))?;
     let mut reference = RefSample::zeros(n);
     scenario.trajectory.sample(0.0, &mut reference);
-    let q0: Vec<f64> = reference
-        .q
-        .iter()
-        .zip(&scenario.initial_error)
-        .map(|(a, b)| a + b)
-        .collect();
-    plant.reset(&q0, &reference.qd)?;
+    let (q0, qd0): (Vec<f64>, Vec<f64>) = match &scenario.initial_state {
+        Some((q, qd)) => (q.clone(), qd.clone()),
+        None => (
+            reference
+                .q
+                .iter()
+                .zip(&scenario.initial_error)
+                .map(|(a, b)| a + b)
+                .collect(),
+            reference.qd.clone(),
+        ),
+    };
+    plant.reset(&q0, &qd0)?;
 
     let mut rng = ChaCha8Rng::seed_from_u64(scenario.noise.map_or(0, |n| n.seed));
     let noise = scenario.noise.map(|n| {
@@ -283,7 +293,7 @@ pub fn run_with(
     });
     // Delay line of measurements (q, qd), oldest first; capacity delay + 1.
     let depth = scenario.delay_periods + 1;
-    let mut line: Vec<(Vec<f64>, Vec<f64>)> = vec![(q0.clone(), reference.qd.clone()); depth];
+    let mut line: Vec<(Vec<f64>, Vec<f64>)> = vec![(q0.clone(), qd0.clone()); depth];
     let mut head = 0usize;
 
     let mut row = Row {
