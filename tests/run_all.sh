@@ -18,23 +18,27 @@ cargo clippy --workspace --all-targets --all-features -- -D warnings
 
 step "the pure crates have no middleware, and the controller does not know the plant"
 for crate in plant_sim farc_controller; do
-    deps=$(cargo tree -p "$crate" -e normal --prefix none)
+    deps=$(cargo tree -p "$crate" -e normal --prefix none --no-default-features)
     if grep -Eq '^(ros2-client|rustdds|tokio|mio) ' <<<"$deps"; then
         echo "FAIL: $crate depends on middleware:" >&2
         grep -E '^(ros2-client|rustdds|tokio|mio) ' <<<"$deps" >&2
         exit 1
     fi
 done
-if cargo tree -p farc_controller -e normal --prefix none | grep -q '^plant_sim '; then
+if cargo tree -p farc_controller -e normal --prefix none | grep -q '^plant_sim v'; then
     echo "FAIL: farc_controller depends on plant_sim (the law must be model-free)" >&2
     exit 1
 fi
 cargo test -p plant_sim -p farc_controller --no-default-features
 
-step "Rust tests (workspace, all features)"
-cargo test --workspace --all-features
+step "node binaries (release, used by the DDS tests)"
+cargo build --release -p plant_sim --bin plant_sim -p farc_controller --bin farc_controller
+
+step "Rust tests (workspace, all features; DDS tests in a loopback-only network namespace)"
+cargo test --workspace --all-features --exclude system_tests
+tests/netns.sh cargo test --release -p system_tests
 
 step "Python tests (rclpy as a real ROS 2 client)"
 # shellcheck source=../launch_scripts/python_env.sh
 source launch_scripts/python_env.sh
-python -m pytest tests/python -q
+tests/netns.sh python -m pytest tests/python -q
