@@ -24,6 +24,17 @@ pub enum GravityMode {
     Space,
 }
 
+/// What starts a control step in real time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Trigger {
+    /// A fixed-rate loop on absolute deadlines (ros2_control's way); the state used is the
+    /// freshest at each tick, so it waits up to one period for the tick.
+    Timer,
+    /// A step as soon as a new joint state arrives (lowest state-to-command latency); the
+    /// rate follows the state publisher, `rate_hz` only paces zero torque when stale.
+    State,
+}
+
 /// The typed configuration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Config {
@@ -33,6 +44,7 @@ pub struct Config {
     pub joints: Vec<String>,
     pub state_timeout_s: f64,
     pub use_sim_time: bool,
+    pub trigger: Trigger,
     pub monitor_every: u32,
     pub diagnostics_period_s: f64,
     pub spin_margin_us: u32,
@@ -88,6 +100,13 @@ pub fn declarations() -> Vec<ParamDecl> {
             V::Boolean(false),
             "Follow /clock (rosgraph_msgs/Clock) instead of the wall clock; control steps are then triggered by joint states whose stamps reach each period's deadline.",
         )
+        .read_only(),
+        ParamDecl::new(
+            "trigger",
+            s("timer"),
+            "What starts a control step in real time: timer (fixed rate on absolute deadlines, as ros2_control) or state (as soon as a joint state arrives: lower latency, rate set by the state publisher).",
+        )
+        .constraints("one of: timer, state")
         .read_only(),
         ParamDecl::new(
             "monitor_every",
@@ -382,6 +401,11 @@ impl Config {
             joints,
             state_timeout_s: get_f(src, "state_timeout")?,
             use_sim_time: get_b(src, "use_sim_time")?,
+            trigger: match get_s(src, "trigger")?.as_str() {
+                "timer" => Trigger::Timer,
+                "state" => Trigger::State,
+                other => return Err(format!("trigger must be 'timer' or 'state', got '{other}'")),
+            },
             monitor_every: u32::try_from(get_i(src, "monitor_every")?)
                 .map_err(|_| "monitor_every out of range".to_string())?,
             diagnostics_period_s: get_f(src, "diagnostics_period")?,

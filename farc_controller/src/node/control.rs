@@ -18,7 +18,7 @@ use ros2_client::{Publisher, Subscription};
 use tokio::sync::mpsc::UnboundedReceiver;
 use triple_buffer::{Input, Output, triple_buffer};
 
-use crate::config::{Config, ControllerKind, GravityMode};
+use crate::config::{Config, ControllerKind, GravityMode, Trigger};
 
 /// Most joints a node handles (fixed-size state buffers, no allocation per sample).
 pub const MAX_JOINTS: usize = 16;
@@ -245,7 +245,10 @@ pub fn run(
             if lp.cfg.use_sim_time {
                 lp.run_sim(wake_rx, changes, &store, &stop, &clock_ns)
             } else {
-                lp.run_wall(changes, &store, &stop)
+                match lp.cfg.trigger {
+                    Trigger::Timer => lp.run_wall(changes, &store, &stop),
+                    Trigger::State => lp.run_state_triggered(wake_rx, changes, &store, &stop),
+                }
             }
         })?;
     handle
@@ -538,12 +541,84 @@ impl ControlLoop {
                     "stale state"
                 };
             }
-            let monitor = fresh && self.periods.is_multiple_of(u64::from(self.cfg.monitor_every));
+            let monitor = fresh
+                && self
+                    .periods
+                    .is_multiple_of(u64::from(self.cfg.monitor_every));
             let now_ns = wall_ns();
             self.publish(now_ns, monitor);
             let overruns = timer.overruns;
             self.diagnostics(now_ns, &mut timer.stats, overruns, age);
             timer.end_iteration(&tick);
+        }
+        self.publish_zero_final();
+        Ok(())
+    }
+
+    /// State-triggered loop (`trigger = state`): a step as soon as a new joint state
+    /// arrives, timed by the state stamps (the plant's clock), so no time is lost waiting
+    /// for a tick; zero torque every period while no fresh state comes.
+    fn run_state_triggered(
+        &mut self,
+        wake: Receiver<()>,
+        mut changes: UnboundedReceiver<Changes>,
+        store: &ParameterStore,
+        stop: &AtomicBool,
+    ) -> Result<()> {
+        let period = Duration::from_secs_f64(1.0 / f64::from(self.cfg.rate_hz));
+        let mut stats = LoopStats::new(period);
+        let mut last_seq = 0u64;
+        let mut last_stamp: Option<i64> = None;
+        let mut last_wake: Option<Instant> = None;
+        let mut last_output = Instant::now();
+        while !stop.load(Ordering::SeqCst) {
+            let _ = wake.recv_timeout(period.min(Duration::from_millis(10)));
+            self.apply_changes(&mut changes, store);
+            let woke = Instant::now();
+            let timeout = Duration::from_secs_f64(self.cfg.state_timeout_s);
+            let state = self.load_state();
+            let age = state
+                .and_then(|(_, r, _)| r)
+                .map(|r| woke.saturating_duration_since(r));
+            match state {
+                Some((seq, _, stamp)) if seq != last_seq && age.is_some_and(|a| a <= timeout) => {
+                    last_seq = seq;
+                    let t0 = *self.t0_sim.get_or_insert(stamp);
+                    let dt = match last_stamp {
+                        Some(l) if stamp > l => (stamp - l) as f64 * 1e-9,
+                        _ => period.as_secs_f64(),
+                    };
+                    self.step((stamp - t0) as f64 * 1e-9, dt);
+                    last_stamp = Some(stamp);
+                    self.last_state = "ok";
+                    self.periods += 1;
+                    if let Some(prev) = last_wake {
+                        stats.add_period(woke - prev);
+                    }
+                    last_wake = Some(woke);
+                    let monitor = self
+                        .periods
+                        .is_multiple_of(u64::from(self.cfg.monitor_every));
+                    self.publish(wall_ns(), monitor);
+                    stats.add_exec(woke.elapsed());
+                    last_output = Instant::now();
+                }
+                _ if woke.duration_since(last_output) >= period
+                    && age.is_none_or(|a| a > timeout) =>
+                {
+                    self.tau.fill(0.0);
+                    self.stale_periods += 1;
+                    self.last_state = if state.is_none() {
+                        "no state yet"
+                    } else {
+                        "stale state"
+                    };
+                    self.publish(wall_ns(), false);
+                    last_output = Instant::now();
+                }
+                _ => {}
+            }
+            self.diagnostics(wall_ns(), &mut stats, 0, age);
         }
         self.publish_zero_final();
         Ok(())
@@ -588,7 +663,9 @@ impl ControlLoop {
                 self.step((stamp - t0) as f64 * 1e-9, dt);
                 self.last_state = "ok";
                 self.periods += 1;
-                let monitor = self.periods.is_multiple_of(u64::from(self.cfg.monitor_every));
+                let monitor = self
+                    .periods
+                    .is_multiple_of(u64::from(self.cfg.monitor_every));
                 self.publish(stamp, monitor);
                 last_step_ns = Some(stamp);
                 next_deadline = Some(stamp + period_ns);
@@ -613,7 +690,9 @@ impl ControlLoop {
                     let t0 = *self.t0_sim.get_or_insert(deadline);
                     self.trajectory
                         .sample((deadline - t0) as f64 * 1e-9, &mut self.reference);
-                    let monitor = self.periods.is_multiple_of(u64::from(self.cfg.monitor_every));
+                    let monitor = self
+                        .periods
+                        .is_multiple_of(u64::from(self.cfg.monitor_every));
                     self.publish(deadline, monitor);
                     next_deadline =
                         Some(deadline + period_ns * (1 + (clock - deadline) / period_ns));

@@ -38,15 +38,10 @@ fn main() -> Result<()> {
         );
         return Ok(());
     }
-    // TEMPORARY until ros_node::discovery lands: domain id only.
-    let domain: u16 = std::env::var("ROS_DOMAIN_ID")
-        .ok()
-        .filter(|s| !s.is_empty())
-        .map_or(Ok(0), |s| s.parse())
-        .context("ROS_DOMAIN_ID")?;
-    let context =
-        ros2_client::Context::with_options(ros2_client::ContextOptions::new().domain_id(domain))
-            .context("DDS context")?;
+    // ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE, ROS_LOCALHOST_ONLY (ros2-client reads none).
+    let discovery =
+        ros_node::discovery::DiscoveryConfig::from_process_env().context("ROS environment")?;
+    let context = ros_node::discovery::build_context(&discovery).context("DDS context")?;
     let name = ros
         .node_name
         .clone()
