@@ -116,3 +116,74 @@ def golden_bin(target_dir: Path) -> Path:
         pytest.fail(f"cargo build of the golden example failed:\n{proc.stderr}")
     assert binary.exists(), binary
     return binary
+
+
+# --- Node binaries (plant_sim, farc_controller) as subprocesses: tests/python/nodes.py ---
+
+
+@pytest.fixture
+def loopback_discovery(monkeypatch: pytest.MonkeyPatch) -> None:
+    """ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST for rclpy and every node started after it.
+
+    Request it before ``rclpy_context`` (``peer`` does), or with
+    ``pytestmark = pytest.mark.usefixtures("loopback_discovery")``: rcl reads the
+    variable at init.
+    """
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    monkeypatch.delenv("ROS_LOCALHOST_ONLY", raising=False)
+
+
+def _node_target_dir() -> Path:
+    return Path(os.environ.get("FARC_TARGET_DIR", REPO / "target"))
+
+
+def pytest_collection_finish(session: pytest.Session) -> None:
+    """Build the node binaries before the first test that needs them runs, so that a
+    (re)build is not charged to that test's timeout. A failure is reported by
+    ``node_bins`` in every test that uses it."""
+    if any("node_bins" in getattr(item, "fixturenames", ()) for item in session.items):
+        import nodes
+
+        try:
+            nodes.node_binaries(_node_target_dir())
+        except RuntimeError:
+            pass
+
+
+@pytest.fixture(scope="session")
+def node_bins() -> dict:
+    """{"plant_sim": path, "farc_controller": path}, built once by cargo (release) into
+    ``$FARC_TARGET_DIR`` (default ``<repo>/target``); ``$FARC_PLANT_BIN`` and
+    ``$FARC_CONTROLLER_BIN`` override the paths (no build)."""
+    import nodes
+
+    try:
+        return nodes.node_binaries(_node_target_dir())
+    except RuntimeError as e:
+        pytest.fail(str(e))
+
+
+@pytest.fixture
+def launch(node_bins, ros_domain_id: int, loopback_discovery, tmp_path: Path) -> Iterator["nodes.NodeLauncher"]:  # noqa: F821
+    """Starts node binaries on the test's ROS_DOMAIN_ID; stops every one still running at
+    teardown (SIGINT, SIGKILL after 5 s) and prints each node's exit code and log tail."""
+    import nodes
+
+    launcher = nodes.NodeLauncher(node_bins, tmp_path)
+    try:
+        yield launcher
+    finally:
+        for line in launcher.shutdown():
+            print(line)
+
+
+@pytest.fixture
+def peer(loopback_discovery, rclpy_node, rclpy_context) -> Iterator["nodes.Peer"]:  # noqa: F821
+    """``rclpy_node`` with its own executor and the helpers of ``nodes.Peer``."""
+    import nodes
+
+    p = nodes.Peer(rclpy_node, rclpy_context)
+    try:
+        yield p
+    finally:
+        p.close()
