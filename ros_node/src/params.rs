@@ -1093,6 +1093,49 @@ fn from_wire(req: SetParametersRequest) -> Vec<(String, ParameterValue)> {
         .collect()
 }
 
+/// A Markdown table of declarations (name, type, default, range or constraint, run-time
+/// settable, description), as the README's "ROS 2 interface" section shows them. Each
+/// node prints its own with `--parameters-markdown`.
+pub fn markdown_table(decls: &[ParamDecl]) -> String {
+    let mut out = String::from(
+        "| parameter | type | default | range / values | set at run time | description |\n|---|---|---|---|---|---|\n",
+    );
+    for d in decls {
+        let p = &d.descriptor;
+        let mut range = String::new();
+        if let Some(r) = p.floating_point_range {
+            range = format!("[{}, {}]", r.from, r.to);
+        }
+        if let Some(r) = p.integer_range {
+            range = format!("[{}, {}]", r.from, r.to);
+        }
+        if !p.additional_constraints.is_empty() {
+            if !range.is_empty() {
+                range.push_str("; ");
+            }
+            range.push_str(&p.additional_constraints);
+        }
+        out.push_str(&format!(
+            "| `{}` | {} | `{}` | {} | {} | {} |\n",
+            p.name,
+            p.param_type.name(),
+            DisplayValue(&d.default),
+            if range.is_empty() {
+                "—".into()
+            } else {
+                range
+            },
+            if p.read_only {
+                "no (start-up only)"
+            } else {
+                "yes"
+            },
+            p.description.replace('|', "\\|"),
+        ));
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     //! The validation rules without DDS: each test states the rule it checks.

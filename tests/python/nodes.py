@@ -70,12 +70,15 @@ END_EFFECTOR = "/plant_sim/end_effector"
 #: paper's setting) a large tracking error (a restart, or late control periods on a loaded
 #: machine) can make the FARC torque explode (seen: 1e4..1e100 N m) and the simulation
 #: diverge for good ("integration failed ... not finite").
-LIMITED = {"torque_limit": [200.0, 200.0]}
+LIMITED = {"torque_limit": [200.0, 200.0]}  # also the controller's default
+
+#: No torque limit (the paper's setting), where a test checks the law's exact output.
+UNLIMITED = {"torque_limit": [0.0, 0.0]}
 
 #: Controller parameters when rclpy is the hardware driver and staleness is not under
 #: test: a publisher thread starved for > 50 ms (the default ``state_timeout``) on a loaded
 #: machine must not turn the torque under test into zero.
-STEADY = {"state_timeout": 2.0}
+STEADY = {"state_timeout": 2.0, **UNLIMITED}
 
 
 # ---------------------------------------------------------------------------------------

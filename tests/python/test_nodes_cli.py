@@ -181,11 +181,6 @@ BAD_FILES = [
         "plant_sim:\n  ros__parameters:\n    gravity_mode: moon\n",
         ("gravity_mode", "moon"),
         id="plant-moon",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="plant_sim/src/node/config.rs:141: the start-up error is \"unknown gravity mode 'moon' "
-            "(expected 'ground' or 'space')\" without the parameter name 'gravity_mode'",
-        ),
     ),
 ]
 

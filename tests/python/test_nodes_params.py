@@ -197,9 +197,7 @@ def test_invalid_sets_are_refused_with_a_reason_and_change_nothing(launch, peer)
     pcs = {"farc_controller": ParamClient(peer, "farc_controller"), "plant_sim": ParamClient(peer, "plant_sim")}
     c, p = pcs["farc_controller"], pcs["plant_sim"]
     _refused(c, "gravity_mode", "moon", mentions=("moon",))
-    # The plant's reason says "unknown gravity mode 'moon'" without the parameter's name:
-    # see test_plant_gravity_mode_refusal_names_the_parameter (xfail).
-    _refused(p, "gravity_mode", "moon", mentions=("moon", "ground", "space"), names_param=False)
+    _refused(p, "gravity_mode", "moon", mentions=("moon", "ground", "space"))
     for pc in (c, p):
         _refused(pc, "rate_hz", 500, mentions=("read-only",))
     _refused(c, "farc.beta", -1.0, mentions=("-1", "range"))
@@ -218,12 +216,6 @@ def test_invalid_sets_are_refused_with_a_reason_and_change_nothing(launch, peer)
 
 
 @pytest.mark.timeout(60)
-@pytest.mark.xfail(
-    strict=True,
-    reason="plant_sim/src/node/config.rs:141 passes PlantError::UnknownMode's text through: "
-    "\"unknown gravity mode 'moon' (expected 'ground' or 'space')\" does not name the parameter "
-    "'gravity_mode' (farc_controller's reason does; ros_node::params promises every rejection names it)",
-)
 def test_plant_gravity_mode_refusal_names_the_parameter(launch, peer):
     """A refused ``gravity_mode`` set on the plant names the parameter ``gravity_mode`` in
     its reason, as every other rejection (and the controller's for the same value) does."""

@@ -71,7 +71,8 @@ fn lockstep_dds_loop_matches_the_offline_runner() {
         plant_sim::PAPER_CIRCLE_START_Q.to_vec(),
         plant_sim::PAPER_CIRCLE_START_QD.to_vec(),
     ));
-    let (summary, rows) = run(&sc, &Named::Farc.spec(None)).unwrap();
+    // The node's default torque limit is 200 N m (not reached on this run).
+    let (summary, rows) = run(&sc, &Named::Farc.spec(Some(200.0))).unwrap();
     assert!(summary.diverged.is_none());
     assert_eq!(rows.len(), 2000);
 

@@ -124,8 +124,8 @@ pub fn declarations() -> Vec<ParamDecl> {
         .read_only(),
         ParamDecl::new(
             "torque_limit",
-            da(&[0.0, 0.0]),
-            "Per-joint torque limit [N m], one per joint; 0 = no limit (the paper's setting).",
+            da(&[200.0, 200.0]),
+            "Per-joint torque limit [N m], one per joint, as a real actuator has; 0 = no limit (the paper's setting: far from the reference the unlimited law asks for kN m).",
         )
         .float_range(0.0, big, 0.0),
         // FARC, Table 2.
@@ -442,7 +442,9 @@ mod tests {
     #[test]
     fn defaults_are_the_paper_setting_with_the_default_variant() {
         let c = Config::from_source(&store(vec![])).unwrap();
-        assert_eq!(c.farc, FarcParams::paper(2));
+        let mut expected = FarcParams::paper(2);
+        expected.torque_limit = vec![200.0, 200.0];
+        assert_eq!(c.farc, expected);
         assert_eq!(c.controller, ControllerKind::Farc);
         assert_eq!(c.trajectory, TrajectoryConfig::default());
         assert_eq!(c.rate_hz, 1000);
@@ -473,6 +475,7 @@ mod tests {
             ("farc.eps_hat_max".into(), d(0.0)),
             ("farc.theta_max".into(), d(0.0)),
             ("farc.freeze_when_saturated".into(), V::Boolean(false)),
+            ("torque_limit".into(), da(&[0.0, 0.0])),
         ]);
         let c = Config::from_source(&st).unwrap();
         assert_eq!(c.farc, FarcParams::paper_as_printed(2));

@@ -40,10 +40,19 @@ fn main() -> Result<()> {
         .node_args
         .iter()
         .skip(1)
+        .any(|a| a == "--parameters-markdown")
+    {
+        print!("{}", ros_node::params::markdown_table(&declarations()));
+        return Ok(());
+    }
+    if ros
+        .node_args
+        .iter()
+        .skip(1)
         .any(|a| a == "--help" || a == "-h")
     {
         println!(
-            "farc_controller: the FARC control node.\nUsage: farc_controller [--ros-args -p name:=value --params-file FILE -r from:=to]\nParameters: see README (ROS 2 interface) or `ros2 param describe`."
+            "farc_controller: the FARC control node.\nUsage: farc_controller [--ros-args -p name:=value --params-file FILE -r from:=to]\nParameters: see README (ROS 2 interface), --parameters-markdown, or `ros2 param describe`."
         );
         return Ok(());
     }

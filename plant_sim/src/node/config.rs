@@ -21,6 +21,7 @@ pub struct Config {
     pub publish_end_effector: bool,
     pub aux_every: u32,
     pub diagnostics_period_s: f64,
+    pub max_joint_velocity: f64,
 }
 
 /// The declaration table.
@@ -91,6 +92,18 @@ pub fn declarations() -> Vec<ParamDecl> {
         ParamDecl::new("aux_every", V::Integer(10), "Publish odometry and end effector every this many state publications.")
             .integer_range(1, 100_000, 0),
         ParamDecl::new("diagnostics_period", V::Double(1.0), "Period of /diagnostics [s] (wall time).").float_range(0.01, 3600.0, 0.0),
+        ParamDecl::new(
+            "max_joint_velocity",
+            V::Double(100.0),
+            "A joint rate beyond this [rad/s] means the closed loop has diverged: the simulation stops the arm (all rates zero, angles wrapped to (-pi, pi]) and reports it in diagnostics, so that a controller can recover.",
+        )
+        .float_range(1e-3, 1e6, 0.0),
+        ParamDecl::new(
+            "use_sim_time",
+            V::Boolean(false),
+            "Accepted for launch-file compatibility (rclcpp nodes all declare it) and ignored: the plant is the clock source.",
+        )
+        .read_only(),
     ]
 }
 
@@ -136,9 +149,9 @@ impl Config {
             other => Err(format!("parameter '{name}' must be a bool, got {other:?}")),
         };
         let gravity_mode: Mode = match g("gravity_mode") {
-            Some(V::String(s)) => s
-                .parse()
-                .map_err(|e: plant_sim::PlantError| e.to_string())?,
+            Some(V::String(s)) => s.parse().map_err(|_: plant_sim::PlantError| {
+                format!("gravity_mode must be 'ground' or 'space', got '{s}'")
+            })?,
             other => return Err(format!("gravity_mode must be a string, got {other:?}")),
         };
         let joints = match g("joints") {
@@ -205,6 +218,7 @@ impl Config {
             publish_end_effector: b("publish_end_effector")?,
             aux_every: i("aux_every")?,
             diagnostics_period_s: f("diagnostics_period")?,
+            max_joint_velocity: f("max_joint_velocity")?,
         })
     }
 }

@@ -31,10 +31,22 @@ fn main() -> Result<()> {
         .node_args
         .iter()
         .skip(1)
+        .any(|a| a == "--parameters-markdown")
+    {
+        print!(
+            "{}",
+            ros_node::params::markdown_table(&config::declarations())
+        );
+        return Ok(());
+    }
+    if ros
+        .node_args
+        .iter()
+        .skip(1)
         .any(|a| a == "--help" || a == "-h")
     {
         println!(
-            "plant_sim: the simulated arm.\nUsage: plant_sim [--ros-args -p name:=value --params-file FILE -r from:=to]\nParameters: see README (ROS 2 interface) or `ros2 param describe`."
+            "plant_sim: the simulated arm.\nUsage: plant_sim [--ros-args -p name:=value --params-file FILE -r from:=to]\nParameters: see README (ROS 2 interface), --parameters-markdown, or `ros2 param describe`."
         );
         return Ok(());
     }

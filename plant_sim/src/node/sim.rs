@@ -111,6 +111,8 @@ pub struct Sim {
     holding_zero: bool,
     diag_due: Instant,
     mode_switches: u64,
+    divergence_stops: u64,
+    error_log: Throttle,
 }
 
 fn quat_z(theta: f64) -> Quaternion {
@@ -143,6 +145,8 @@ impl Sim {
             holding_zero: true,
             diag_due: Instant::now(),
             mode_switches: 0,
+            divergence_stops: 0,
+            error_log: Throttle::new(Duration::from_secs(1)),
         })
     }
 
@@ -181,9 +185,49 @@ impl Sim {
             return;
         }
         let sub = (h / self.cfg.max_substep_s).ceil().max(1.0) as u32;
-        if let Err(e) = self.plant.step(&self.tau, h, sub) {
-            self.integration_failures += 1;
-            log::error!("integration failed at t = {:.4} s: {e}", self.plant.t());
+        self.step_checked(h, sub);
+    }
+
+    /// One integration with divergence handling: a failed step or a joint rate beyond
+    /// `max_joint_velocity` stops the arm (rates zero, angles wrapped) so the loop can
+    /// recover instead of running away for good.
+    fn step_checked(&mut self, h: f64, sub: u32) {
+        let t = self.plant.t();
+        let failed = match self.plant.step(&self.tau, h, sub) {
+            Ok(()) => None,
+            Err(e) => {
+                self.integration_failures += 1;
+                Some(e.to_string())
+            }
+        };
+        let runaway = self
+            .plant
+            .qd()
+            .iter()
+            .any(|v| v.abs() > self.cfg.max_joint_velocity);
+        if failed.is_some() || runaway {
+            let mut st = self.plant.state().clone();
+            let base = plant_sim::BASE_DOF;
+            for v in st.vs.iter_mut() {
+                *v = 0.0;
+            }
+            for q in st.qs.as_mut_slice()[base..].iter_mut() {
+                *q = (*q + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
+                    - std::f64::consts::PI;
+            }
+            st.t = t + h;
+            if self.plant.set_state(st).is_ok() {
+                self.divergence_stops += 1;
+            }
+            if let Some(s) = self.error_log.ready(Instant::now()) {
+                log::error!(
+                    "the closed loop diverged at t = {t:.4} s ({}): arm stopped ({s} more suppressed)",
+                    failed.unwrap_or_else(|| format!(
+                        "joint rate above {} rad/s",
+                        self.cfg.max_joint_velocity
+                    ))
+                );
+            }
         }
     }
 
@@ -397,10 +441,7 @@ impl Sim {
                     self.apply_changes(&mut changes, store);
                     self.take(&cmd);
                     let sub = (dt / self.cfg.max_substep_s).ceil().max(1.0) as u32;
-                    if let Err(e) = self.plant.step(&self.tau, dt, sub) {
-                        self.integration_failures += 1;
-                        log::error!("integration failed: {e}");
-                    }
+                    self.step_checked(dt, sub);
                     self.publish_state();
                     waited = Instant::now();
                 }
