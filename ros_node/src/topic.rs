@@ -51,7 +51,8 @@ where
     let topic = node
         .create_topic(&n, msgs::ros2::message_type_name::<T::Msg>(), &q)
         .map_err(create)?;
-    node.create_publisher::<T::Msg>(&topic, Some(q)).map_err(create)
+    node.create_publisher::<T::Msg>(&topic, Some(q))
+        .map_err(create)
 }
 
 /// A subscription to `T` on `name` with QoS `q` (normally `T::READER_QOS`).
@@ -76,5 +77,6 @@ where
     let topic = node
         .create_topic(&n, msgs::ros2::message_type_name::<T::Msg>(), &q)
         .map_err(create)?;
-    node.create_subscription::<T::Msg>(&topic, Some(q)).map_err(create)
+    node.create_subscription::<T::Msg>(&topic, Some(q))
+        .map_err(create)
 }
