@@ -304,12 +304,30 @@ pub struct AdaptiveState {
 impl AdaptiveState {
     /// Largest absolute value among all estimates (a boundedness measure).
     pub fn max_abs(&self) -> f64 {
-        self.theta_u
-            .iter()
-            .chain(self.theta_w.iter())
-            .chain(self.eps_u.iter())
-            .chain(self.eps_w.iter())
-            .fold(self.eps_tau.abs(), |m, v| m.max(v.abs()))
+        let mut m = [self.eps_tau.abs(); 4];
+        for s in [
+            self.theta_u.as_slice(),
+            self.theta_w.as_slice(),
+            self.eps_u.as_slice(),
+            self.eps_w.as_slice(),
+        ] {
+            let mut chunks = s.chunks_exact(4);
+            for c in &mut chunks {
+                for k in 0..4 {
+                    let v = c[k].abs();
+                    if v > m[k] {
+                        m[k] = v;
+                    }
+                }
+            }
+            for &v in chunks.remainder() {
+                let v = v.abs();
+                if v > m[0] {
+                    m[0] = v;
+                }
+            }
+        }
+        m.iter().fold(0.0f64, |a, &b| a.max(b))
     }
 }
 
@@ -486,10 +504,34 @@ impl FarcLaw {
         } else {
             self.basis_w.xi()
         };
-        for i in 0..n {
-            t.u_hat[i] = dot_row(&st.theta_u, i, xi_u);
-            for j in 0..n {
-                t.w_hat[(i, j)] = dot_row(&st.theta_w, i * n + j, xi_w);
+        match n {
+            2 => {
+                let u = dot_cols::<2>(st.theta_u.as_slice(), xi_u);
+                let w = dot_cols::<4>(st.theta_w.as_slice(), xi_w);
+                t.u_hat.as_mut_slice().copy_from_slice(&u);
+                for i in 0..2 {
+                    for j in 0..2 {
+                        t.w_hat[(i, j)] = w[i * 2 + j];
+                    }
+                }
+            }
+            3 => {
+                let u = dot_cols::<3>(st.theta_u.as_slice(), xi_u);
+                let w = dot_cols::<9>(st.theta_w.as_slice(), xi_w);
+                t.u_hat.as_mut_slice().copy_from_slice(&u);
+                for i in 0..3 {
+                    for j in 0..3 {
+                        t.w_hat[(i, j)] = w[i * 3 + j];
+                    }
+                }
+            }
+            _ => {
+                for i in 0..n {
+                    t.u_hat[i] = dot_row(&st.theta_u, i, xi_u);
+                    for j in 0..n {
+                        t.w_hat[(i, j)] = dot_row(&st.theta_w, i * n + j, xi_w);
+                    }
+                }
             }
         }
         // v = -U_hat + qdd_r + alpha r + beta W_hat r.
@@ -561,7 +603,41 @@ impl FarcLaw {
         let adapt_theta = !(rb.freeze_when_saturated && t.saturated);
         if adapt_theta {
             let decay = 1.0 - rb.theta_leakage * dt;
-            for i in 0..n {
+            let gu = |i: usize| -p.lambda_u * t.r[i] * dt;
+            let gw =
+                |i: usize, j: usize| -p.lambda_w * t.r[i] * (t.tau_c[j] - p.beta * t.r[j]) * dt;
+            let fixed = match n {
+                2 => {
+                    update_cols::<2>(&mut st.theta_u, xi_u, [gu(0), gu(1)], decay, rb.theta_max);
+                    update_cols::<4>(
+                        &mut st.theta_w,
+                        xi_w,
+                        [gw(0, 0), gw(0, 1), gw(1, 0), gw(1, 1)],
+                        decay,
+                        rb.theta_max,
+                    );
+                    true
+                }
+                3 => {
+                    update_cols::<3>(
+                        &mut st.theta_u,
+                        xi_u,
+                        [gu(0), gu(1), gu(2)],
+                        decay,
+                        rb.theta_max,
+                    );
+                    update_cols::<9>(
+                        &mut st.theta_w,
+                        xi_w,
+                        std::array::from_fn(|r| gw(r / 3, r % 3)),
+                        decay,
+                        rb.theta_max,
+                    );
+                    true
+                }
+                _ => false,
+            };
+            for i in 0..if fixed { 0 } else { n } {
                 let gain = -p.lambda_u * t.r[i] * dt;
                 update_row(&mut st.theta_u, i, xi_u, gain, decay, rb.theta_max);
                 for j in 0..n {
@@ -586,6 +662,48 @@ impl FarcLaw {
             st.delta = st.delta.max(rb.delta_min);
         }
         Ok(&self.terms)
+    }
+}
+
+/// Row dot products `theta_row . xi` for all `R` rows of a column-major `R x m` matrix
+/// at once, in registers; same summation order per row as [`dot_row`].
+#[inline]
+fn dot_cols<const R: usize>(th: &[f64], xi: &[f64]) -> [f64; R] {
+    let mut acc = [0.0; R];
+    for (col, x) in th.chunks_exact(R).zip(xi) {
+        for r in 0..R {
+            acc[r] += col[r] * x;
+        }
+    }
+    acc
+}
+
+/// [`update_row`] for all `R` rows at once.
+#[inline]
+fn update_cols<const R: usize>(
+    m: &mut DMatrix<f64>,
+    xi: &[f64],
+    gain: [f64; R],
+    decay: f64,
+    max: f64,
+) {
+    let mut norm2 = [0.0; R];
+    for (col, x) in m.as_mut_slice().chunks_exact_mut(R).zip(xi) {
+        for r in 0..R {
+            let v = decay * col[r] + gain[r] * x;
+            col[r] = v;
+            norm2[r] += v * v;
+        }
+    }
+    if max.is_finite() {
+        for r in 0..R {
+            if norm2[r] > max * max {
+                let scale = max / norm2[r].sqrt();
+                for col in m.as_mut_slice().chunks_exact_mut(R) {
+                    col[r] *= scale;
+                }
+            }
+        }
     }
 }
 

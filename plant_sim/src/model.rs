@@ -167,33 +167,37 @@ impl ArmModel {
     }
 
     /// Full `N x N` inertia matrix `M_s(q_s)` into `ws.m`. Needs [`Self::kinematics`] first.
-    fn fill_mass_matrix(&self, ws: &mut Workspace) {
+    fn fill_mass_matrix(&self, ws: &mut Workspace, first: usize) {
         let dof = self.dof();
-        ws.m.fill(0.0);
+        let m = ws.m.as_mut_slice();
+        m.fill(0.0);
         for b in 0..=self.n() {
             let (mb, ib) = (self.mass[b], self.inertia[b]);
-            for c in 0..dof {
-                let jc = ws.jac[b * dof + c];
-                for d in c..dof {
-                    let jd = ws.jac[b * dof + d];
+            // Columns past b + THETA0 are zero for body b.
+            let last = b + THETA0;
+            let jac = &ws.jac[b * dof..b * dof + last + 1];
+            for c in first..=last {
+                let jc = jac[c];
+                for d in c..=last {
+                    let jd = jac[d];
                     let mut v = mb * (jc[0] * jd[0] + jc[1] * jd[1]);
-                    if Self::rotates(c, b) && Self::rotates(d, b) {
+                    if c >= THETA0 {
                         v += ib;
                     }
-                    ws.m[(c, d)] += v;
+                    m[d * dof + c] += v;
                 }
             }
         }
-        for c in 0..dof {
-            for d in 0..c {
-                ws.m[(c, d)] = ws.m[(d, c)];
+        for c in first..dof {
+            for d in first..c {
+                m[d * dof + c] = m[c * dof + d];
             }
         }
     }
 
     /// Coriolis/centrifugal force `h = C(q_s, v_s) v_s` into `ws.h` (length `N`), for the
     /// velocity in `ws.vel`. Needs [`Self::kinematics`] first.
-    fn fill_bias(&self, ws: &mut Workspace) {
+    fn fill_bias(&self, ws: &mut Workspace, first: usize) {
         let n = self.n();
         let dof = self.dof();
         // Centripetal acceleration of each centre of mass at zero accelerations, down the chain.
@@ -220,27 +224,31 @@ impl ArmModel {
                 ];
             }
         }
-        ws.h.fill(0.0);
+        let h = ws.h.as_mut_slice();
+        h.fill(0.0);
         for b in 0..=n {
             let a = ws.acc_bias[b];
             let mb = self.mass[b];
-            for c in 0..dof {
+            let last = b + THETA0;
+            for c in first..=last {
                 let j = ws.jac[b * dof + c];
-                ws.h[c] += mb * (j[0] * a[0] + j[1] * a[1]);
+                h[c] += mb * (j[0] * a[0] + j[1] * a[1]);
             }
         }
     }
 
     /// Generalized gravity force `G = -sum_b m_b J_b^T g` into `ws.g` (length `N`).
-    fn fill_gravity(&self, ws: &mut Workspace) {
+    fn fill_gravity(&self, ws: &mut Workspace, first: usize) {
         let g = self.params.gravity;
         let dof = self.dof();
-        ws.g.fill(0.0);
+        let gv = ws.g.as_mut_slice();
+        gv.fill(0.0);
         for b in 0..=self.n() {
             let mb = self.mass[b];
-            for c in 0..dof {
+            let last = b + THETA0;
+            for c in first..=last {
                 let j = ws.jac[b * dof + c];
-                ws.g[c] -= mb * (j[0] * g[0] + j[1] * g[1]);
+                gv[c] -= mb * (j[0] * g[0] + j[1] * g[1]);
             }
         }
     }
@@ -254,9 +262,13 @@ impl ArmModel {
             ws.vel.as_mut_slice()[..BASE_DOF].fill(0.0);
         }
         self.kinematics(ws, qs);
-        self.fill_mass_matrix(ws);
-        self.fill_bias(ws);
-        self.fill_gravity(ws);
+        // Clamped: only the arm block is used (forward/inverse ground dynamics).
+        let first = if clamp_base { BASE_DOF } else { 0 };
+        self.fill_mass_matrix(ws, first);
+        self.fill_bias(ws, first);
+        if clamp_base {
+            self.fill_gravity(ws, first);
+        }
     }
 
     /// Free-floating forward dynamics (Eq. 5/6): `M_s acc = [0,0,0,tau] - h`, no gravity.
@@ -349,7 +361,7 @@ impl ArmModel {
     pub fn mass_matrix(&self, qs: &[f64]) -> DMatrix<f64> {
         let mut ws = self.workspace();
         self.kinematics(&mut ws, qs);
-        self.fill_mass_matrix(&mut ws);
+        self.fill_mass_matrix(&mut ws, 0);
         ws.m
     }
 
@@ -364,7 +376,7 @@ impl ArmModel {
     pub fn gravity_force(&self, qs: &[f64]) -> DVector<f64> {
         let mut ws = self.workspace();
         self.kinematics(&mut ws, qs);
-        self.fill_gravity(&mut ws);
+        self.fill_gravity(&mut ws, 0);
         ws.g
     }
 
@@ -419,7 +431,7 @@ impl ArmModel {
     /// Kinetic energy `1/2 v^T M v` [J].
     pub fn kinetic_energy(&self, ws: &mut Workspace, qs: &[f64], vs: &[f64]) -> f64 {
         self.kinematics(ws, qs);
-        self.fill_mass_matrix(ws);
+        self.fill_mass_matrix(ws, 0);
         let v = DVector::from_column_slice(vs);
         0.5 * v.dot(&(&ws.m * &v))
     }

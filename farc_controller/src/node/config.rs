@@ -480,4 +480,13 @@ mod tests {
         let c = Config::from_source(&st).unwrap();
         assert_eq!(c.farc, FarcParams::paper_as_printed(2));
     }
+
+    #[test]
+    fn readme_shows_the_current_parameter_table() {
+        let readme = include_str!("../../../README.md");
+        assert!(
+            readme.contains(&ros_node::params::markdown_table(&declarations())),
+            "README's parameter table is stale: paste the output of --parameters-markdown"
+        );
+    }
 }

@@ -249,4 +249,13 @@ mod tests {
         .unwrap_err();
         assert!(bad.contains("joints"), "{bad}");
     }
+
+    #[test]
+    fn readme_shows_the_current_parameter_table() {
+        let readme = include_str!("../../../README.md");
+        assert!(
+            readme.contains(&ros_node::params::markdown_table(&declarations())),
+            "README's parameter table is stale: paste the output of --parameters-markdown"
+        );
+    }
 }
