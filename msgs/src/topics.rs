@@ -104,6 +104,27 @@ pub const LOCKSTEP_READER: Qos = Qos {
     reason: "reliable because a lost sample would stall or skip a lockstep period (the writers are ours and reliable); depth 100 to absorb bursts",
 };
 
+/// QoS of the request reader and reply writer of each parameter service.
+pub const SERVICE_QOS: Qos = Qos {
+    reliability: Reliability::Reliable,
+    durability: Durability::Volatile,
+    depth: 1000,
+    reason: "as rclcpp/rclpy parameter services (`qos_profile_parameters`: reliable, volatile, keep last 1000); rclpy's AsyncParameterClient asks reliable + volatile (`qos_profile_services_default`), which this matches, and depth 1000 keeps a burst of requests from being dropped",
+};
+
+/// QoS of our `/parameter_events` writer.
+pub const PARAMETER_EVENTS_QOS: Qos = Qos {
+    reliability: Reliability::Reliable,
+    durability: Durability::Volatile,
+    depth: 1000,
+    reason: "as rclcpp's parameter event publisher (`qos_profile_parameter_events`: reliable, volatile, keep last 1000): matches rclpy's `on_parameter_event` / ParameterEventHandler readers and default readers; volatile because an event is about a change, not a state (get_parameters gives the state)",
+};
+
+/// Absolute name of the parameter events topic.
+/// `/parameter_events` (`rcl_interfaces/msg/ParameterEvent`): every accepted parameter
+/// change of our nodes (written by `ros_node::params`).
+pub const PARAMETER_EVENTS: &str = "/parameter_events";
+
 /// Our writer of `/clock`.
 pub const CLOCK_WRITER: Qos = Qos {
     reliability: Reliability::Reliable,

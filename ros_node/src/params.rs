@@ -52,7 +52,6 @@ use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
 use futures::stream::{BoxStream, StreamExt};
 use log::{debug, info, warn};
-use msgs::topics::{Durability, Qos, Reliability};
 use ros2_client::builtin_interfaces::Time;
 use ros2_client::parameters::raw;
 use ros2_client::rcl_interfaces::{
@@ -67,24 +66,10 @@ use ros2_client::{
 };
 use tokio::sync::mpsc;
 
-/// QoS of the request reader and reply writer of each parameter service.
-pub const SERVICE_QOS: Qos = Qos {
-    reliability: Reliability::Reliable,
-    durability: Durability::Volatile,
-    depth: 1000,
-    reason: "as rclcpp/rclpy parameter services (`qos_profile_parameters`: reliable, volatile, keep last 1000); rclpy's AsyncParameterClient asks reliable + volatile (`qos_profile_services_default`), which this matches, and depth 1000 keeps a burst of requests from being dropped",
+// The service and event QoS and the event topic live with every other topic and QoS.
+pub use msgs::topics::{
+    PARAMETER_EVENTS as PARAMETER_EVENTS_TOPIC, PARAMETER_EVENTS_QOS, SERVICE_QOS,
 };
-
-/// QoS of our `/parameter_events` writer.
-pub const PARAMETER_EVENTS_QOS: Qos = Qos {
-    reliability: Reliability::Reliable,
-    durability: Durability::Volatile,
-    depth: 1000,
-    reason: "as rclcpp's parameter event publisher (`qos_profile_parameter_events`: reliable, volatile, keep last 1000): matches rclpy's `on_parameter_event` / ParameterEventHandler readers and default readers; volatile because an event is about a change, not a state (get_parameters gives the state)",
-};
-
-/// Absolute name of the parameter events topic.
-pub const PARAMETER_EVENTS_TOPIC: &str = "/parameter_events";
 
 /// A parameter's type, as `rcl_interfaces/msg/ParameterType` without `NOT_SET` (a declared
 /// parameter always has a value).

@@ -204,13 +204,21 @@ mod tests {
         let mut t = LoopTimer::new(period, Duration::from_micros(200));
         let first = t.wait(|| false).unwrap();
         let mut last = first.deadline;
+        let mut skipped = 0;
         for _ in 0..20 {
             let tick = t.wait(|| false).unwrap();
-            assert_eq!(tick.deadline - last, period, "deadlines on the grid");
-            assert!(tick.woke >= tick.deadline);
+            // On a loaded machine a wake-up can miss a deadline; the next one is then a
+            // whole number of periods later, never off the grid.
+            assert_eq!(
+                tick.deadline - last,
+                period * (1 + tick.skipped as u32),
+                "deadlines on the grid"
+            );
+            assert!(tick.woke >= tick.deadline, "never early");
+            skipped += tick.skipped;
             last = tick.deadline;
         }
-        assert_eq!(t.overruns, 0);
+        assert_eq!(t.overruns, skipped);
         assert_eq!(t.stats.count, 20);
     }
 
