@@ -3,6 +3,8 @@
 //!
 //! - [`args`]: ROS 2 command-line conventions (`--ros-args -p`, `--params-file`, `-r`) and
 //!   parameter files.
+//! - [`bootstrap`]: the start-up every node shares (command line, context, node, parameters,
+//!   spinner, signals).
 //! - [`params`]: declared parameters with descriptors, served over the `rcl_interfaces`
 //!   services.
 //! - [`joints`]: JointState matched by joint name, command checks, throttled warnings.
@@ -10,6 +12,7 @@
 //! - [`timing`]: absolute-deadline loop timer with overrun and periodicity statistics.
 
 pub mod args;
+pub mod bootstrap;
 pub mod discovery;
 pub mod joints;
 pub mod params;

@@ -21,71 +21,28 @@ mod config;
 mod control;
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
-use anyhow::{Context as _, Result};
+use anyhow::Result;
 use config::{Config, declarations, validator};
 use msgs::topics::{self, Topic};
-use ros_node::args::RosArgs;
-use ros_node::params::ParameterServer;
-use ros2_client::{NodeName, NodeOptions, ParameterValue};
+use ros_node::bootstrap::Start;
 
 const DEFAULT_NAME: &str = "farc_controller";
 
+const HELP: &str = "farc_controller: the FARC control node.\nUsage: farc_controller [--ros-args -p name:=value --params-file FILE -r from:=to]\nParameters: see README (ROS 2 interface), --parameters-markdown, or `ros2 param describe`.";
+
 fn main() -> Result<()> {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
-    let argv: Vec<String> = std::env::args().collect();
-    let ros = RosArgs::parse(&argv, DEFAULT_NAME, "/").context("command line")?;
-    if ros
-        .node_args
-        .iter()
-        .skip(1)
-        .any(|a| a == "--parameters-markdown")
-    {
-        print!("{}", ros_node::params::markdown_table(&declarations()));
+    let Start::Run(mut s) =
+        ros_node::bootstrap::start(DEFAULT_NAME, HELP, declarations(), validator())?
+    else {
         return Ok(());
-    }
-    if ros
-        .node_args
-        .iter()
-        .skip(1)
-        .any(|a| a == "--help" || a == "-h")
-    {
-        println!(
-            "farc_controller: the FARC control node.\nUsage: farc_controller [--ros-args -p name:=value --params-file FILE -r from:=to]\nParameters: see README (ROS 2 interface), --parameters-markdown, or `ros2 param describe`."
-        );
-        return Ok(());
-    }
-    // ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE, ROS_LOCALHOST_ONLY (ros2-client reads none).
-    let discovery =
-        ros_node::discovery::DiscoveryConfig::from_process_env().context("ROS environment")?;
-    let context = ros_node::discovery::build_context(&discovery).context("DDS context")?;
-    let name = ros
-        .node_name
-        .clone()
-        .unwrap_or_else(|| DEFAULT_NAME.to_string());
-    let ns = ros.namespace.clone().unwrap_or_else(|| "/".to_string());
-    let mut node = context
-        .new_node(
-            NodeName::new(&ns, &name)
-                .map_err(|e| anyhow::anyhow!("node name {ns}/{name}: {e:?}"))?,
-            NodeOptions::new()
-                .enable_rosout(true)
-                .start_parameter_services(false),
-        )
-        .context("creating the node")?;
-    let overrides: Vec<(String, ParameterValue)> = ros
-        .params
-        .iter()
-        .map(|(k, v)| (k.clone(), v.clone().into()))
-        .collect();
-    let (server, changes) = ParameterServer::new(&mut node, declarations(), overrides, validator())
-        .context("parameters")?;
-    let store = server.store();
+    };
+    let store = Arc::clone(&s.store);
+    let changes = s.changes.take().expect("fresh start");
     let cfg =
         Config::from_source(store.as_ref()).map_err(|e| anyhow::anyhow!("parameters: {e}"))?;
 
-    let remap = |t: &str| ros.remap_topic(t);
     let state_qos = if cfg.use_sim_time {
         topics::LOCKSTEP_READER
     } else {
@@ -93,14 +50,14 @@ fn main() -> Result<()> {
     };
     let subs = control::Subs {
         state_sub: ros_node::topic::subscription::<topics::JointStatesTopic>(
-            &mut node,
-            &remap(topics::JOINT_STATES),
+            &mut s.node,
+            &s.ros.remap_topic(topics::JOINT_STATES),
             state_qos,
         )?,
         clock_sub: if cfg.use_sim_time {
             Some(ros_node::topic::subscription::<topics::ClockTopic>(
-                &mut node,
-                &remap(topics::CLOCK),
+                &mut s.node,
+                &s.ros.remap_topic(topics::CLOCK),
                 topics::ClockTopic::READER_QOS,
             )?)
         } else {
@@ -109,42 +66,31 @@ fn main() -> Result<()> {
     };
     let io = control::Io {
         command_pub: ros_node::topic::publisher::<topics::EffortCommandsTopic>(
-            &mut node,
-            &remap(topics::EFFORT_COMMANDS),
+            &mut s.node,
+            &s.ros.remap_topic(topics::EFFORT_COMMANDS),
             true,
         )?,
         reference_pub: ros_node::topic::publisher::<topics::ReferenceTopic>(
-            &mut node,
-            &remap(topics::REFERENCE),
+            &mut s.node,
+            &s.ros.remap_topic(topics::REFERENCE),
             true,
         )?,
         error_pub: ros_node::topic::publisher::<topics::TrackingErrorTopic>(
-            &mut node,
-            &remap(topics::TRACKING_ERROR),
+            &mut s.node,
+            &s.ros.remap_topic(topics::TRACKING_ERROR),
             true,
         )?,
         diagnostics_pub: ros_node::topic::publisher::<topics::DiagnosticsTopic>(
-            &mut node,
-            &remap(topics::DIAGNOSTICS),
+            &mut s.node,
+            &s.ros.remap_topic(topics::DIAGNOSTICS),
             true,
         )?,
     };
 
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = Arc::clone(&stop);
-        ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst)).context("signal handler")?;
-    }
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .enable_all()
-        .thread_name("farc_dds")
-        .build()?;
-    runtime.spawn(node.spinner().context("spinner")?.spin());
-    runtime.spawn(server.serve());
+    let (runtime, stop) = s.spawn_services("farc_dds")?;
     log::info!(
         "{}: {} joints {:?}, {} at {} Hz{}",
-        node.fully_qualified_name(),
+        s.node.fully_qualified_name(),
         cfg.joints.len(),
         cfg.joints,
         match cfg.controller {
@@ -154,7 +100,7 @@ fn main() -> Result<()> {
         cfg.rate_hz,
         if cfg.use_sim_time { ", sim time" } else { "" }
     );
-    let hardware_id = node.fully_qualified_name();
+    let hardware_id = s.node.fully_qualified_name();
     let result = control::run(
         cfg,
         subs,
@@ -166,7 +112,7 @@ fn main() -> Result<()> {
         hardware_id,
     );
     // Leave the graph cleanly: drop the node (and its endpoints) before the runtime.
-    drop(node);
+    drop(s);
     runtime.shutdown_timeout(std::time::Duration::from_millis(500));
     result
 }

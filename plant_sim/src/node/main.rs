@@ -13,130 +13,72 @@ mod config;
 mod sim;
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
-use anyhow::{Context as _, Result};
+use anyhow::Result;
 use msgs::topics::{self, Topic};
-use ros_node::args::RosArgs;
-use ros_node::params::ParameterServer;
-use ros2_client::{NodeName, NodeOptions, ParameterValue};
+use ros_node::bootstrap::Start;
 
 const DEFAULT_NAME: &str = "plant_sim";
 
+const HELP: &str = "plant_sim: the simulated arm.\nUsage: plant_sim [--ros-args -p name:=value --params-file FILE -r from:=to]\nParameters: see README (ROS 2 interface), --parameters-markdown, or `ros2 param describe`.";
+
 fn main() -> Result<()> {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
-    let argv: Vec<String> = std::env::args().collect();
-    let ros = RosArgs::parse(&argv, DEFAULT_NAME, "/").context("command line")?;
-    if ros
-        .node_args
-        .iter()
-        .skip(1)
-        .any(|a| a == "--parameters-markdown")
-    {
-        print!(
-            "{}",
-            ros_node::params::markdown_table(&config::declarations())
-        );
-        return Ok(());
-    }
-    if ros
-        .node_args
-        .iter()
-        .skip(1)
-        .any(|a| a == "--help" || a == "-h")
-    {
-        println!(
-            "plant_sim: the simulated arm.\nUsage: plant_sim [--ros-args -p name:=value --params-file FILE -r from:=to]\nParameters: see README (ROS 2 interface), --parameters-markdown, or `ros2 param describe`."
-        );
-        return Ok(());
-    }
-    // ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE, ROS_LOCALHOST_ONLY (ros2-client reads none).
-    let discovery =
-        ros_node::discovery::DiscoveryConfig::from_process_env().context("ROS environment")?;
-    let context = ros_node::discovery::build_context(&discovery).context("DDS context")?;
-    let name = ros
-        .node_name
-        .clone()
-        .unwrap_or_else(|| DEFAULT_NAME.to_string());
-    let ns = ros.namespace.clone().unwrap_or_else(|| "/".to_string());
-    let mut node = context
-        .new_node(
-            NodeName::new(&ns, &name)
-                .map_err(|e| anyhow::anyhow!("node name {ns}/{name}: {e:?}"))?,
-            NodeOptions::new()
-                .enable_rosout(true)
-                .start_parameter_services(false),
-        )
-        .context("creating the node")?;
-    let overrides: Vec<(String, ParameterValue)> = ros
-        .params
-        .iter()
-        .map(|(k, v)| (k.clone(), v.clone().into()))
-        .collect();
-    let (server, changes) = ParameterServer::new(
-        &mut node,
+    let Start::Run(mut s) = ros_node::bootstrap::start(
+        DEFAULT_NAME,
+        HELP,
         config::declarations(),
-        overrides,
         config::validator(),
-    )
-    .context("parameters")?;
-    let store = server.store();
+    )?
+    else {
+        return Ok(());
+    };
+    let store = Arc::clone(&s.store);
+    let changes = s.changes.take().expect("fresh start");
     let cfg = config::Config::build(&store, &[]).map_err(|e| anyhow::anyhow!("parameters: {e}"))?;
-    let remap = |t: &str| ros.remap_topic(t);
     let command_qos = if cfg.lockstep {
         topics::LOCKSTEP_READER
     } else {
         topics::EffortCommandsTopic::READER_QOS
     };
     let command_sub = ros_node::topic::subscription::<topics::EffortCommandsTopic>(
-        &mut node,
-        &remap(topics::EFFORT_COMMANDS),
+        &mut s.node,
+        &s.ros.remap_topic(topics::EFFORT_COMMANDS),
         command_qos,
     )?;
     let io = sim::Io {
         state_pub: ros_node::topic::publisher::<topics::JointStatesTopic>(
-            &mut node,
-            &remap(topics::JOINT_STATES),
+            &mut s.node,
+            &s.ros.remap_topic(topics::JOINT_STATES),
             !cfg.lockstep,
         )?,
         clock_pub: if cfg.lockstep {
             Some(ros_node::topic::publisher::<topics::ClockTopic>(
-                &mut node,
-                &remap(topics::CLOCK),
+                &mut s.node,
+                &s.ros.remap_topic(topics::CLOCK),
                 false,
             )?)
         } else {
             None
         },
         odometry_pub: ros_node::topic::publisher::<topics::BaseOdometryTopic>(
-            &mut node,
-            &remap(topics::BASE_ODOMETRY),
+            &mut s.node,
+            &s.ros.remap_topic(topics::BASE_ODOMETRY),
             true,
         )?,
         end_effector_pub: ros_node::topic::publisher::<topics::EndEffectorTopic>(
-            &mut node,
-            &remap(topics::END_EFFECTOR),
+            &mut s.node,
+            &s.ros.remap_topic(topics::END_EFFECTOR),
             true,
         )?,
         diagnostics_pub: ros_node::topic::publisher::<topics::DiagnosticsTopic>(
-            &mut node,
-            &remap(topics::DIAGNOSTICS),
+            &mut s.node,
+            &s.ros.remap_topic(topics::DIAGNOSTICS),
             true,
         )?,
     };
 
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = Arc::clone(&stop);
-        ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst)).context("signal handler")?;
-    }
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .enable_all()
-        .thread_name("plant_dds")
-        .build()?;
-    runtime.spawn(node.spinner().context("spinner")?.spin());
-    runtime.spawn(server.serve());
+    let (runtime, stop) = s.spawn_services("plant_dds")?;
     let counters = Arc::new(sim::Counters::default());
     let (tx, rx) = std::sync::mpsc::sync_channel::<sim::Command>(16);
     let n = cfg.joints.len();
@@ -144,7 +86,7 @@ fn main() -> Result<()> {
     runtime.spawn(sim::command_task(command_sub, n, tx, Arc::clone(&counters)));
     log::info!(
         "{}: {} joints {:?}, {} model, {} Hz{}",
-        node.fully_qualified_name(),
+        s.node.fully_qualified_name(),
         n,
         cfg.joints,
         cfg.gravity_mode,
@@ -152,7 +94,7 @@ fn main() -> Result<()> {
         if cfg.lockstep { ", lockstep" } else { "" }
     );
     let lockstep = cfg.lockstep;
-    let mut sim = sim::Sim::new(cfg, io, counters, node.fully_qualified_name())?;
+    let mut sim = sim::Sim::new(cfg, io, counters, s.node.fully_qualified_name())?;
     let stop2 = Arc::clone(&stop);
     let handle = std::thread::Builder::new()
         .name("plant_sim".into())
@@ -166,7 +108,7 @@ fn main() -> Result<()> {
     let result = handle
         .join()
         .map_err(|_| anyhow::anyhow!("simulation thread panicked"))?;
-    drop(node);
+    drop(s);
     runtime.shutdown_timeout(std::time::Duration::from_millis(500));
     result
 }

@@ -1,0 +1,149 @@
+//! What every node of the project does before its own work: read the ROS command line and
+//! environment, answer `--help` / `--parameters-markdown`, create the DDS context and the
+//! node, declare the parameters (start-up overrides validated: a bad parameter file stops
+//! the node with the reason), and later run the spinner and parameter services on a small
+//! tokio runtime with a SIGINT/SIGTERM flag.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use ros2_client::{Node, NodeName, NodeOptions, ParameterValue};
+use tokio::sync::mpsc::UnboundedReceiver;
+
+use crate::args::{ArgsError, RosArgs};
+use crate::discovery::{ContextError, DiscoveryConfig, DiscoveryError, build_context};
+use crate::params::{
+    Changes, Error as ParamsError, ParamDecl, ParameterServer, ParameterStore, Validator,
+};
+
+/// Why a node could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    #[error("command line: {0}")]
+    Args(#[from] ArgsError),
+    #[error("ROS environment: {0}")]
+    Discovery(#[from] DiscoveryError),
+    #[error("DDS context: {0}")]
+    Context(#[from] ContextError),
+    #[error("node name {namespace}/{name}: {reason}")]
+    NodeName {
+        namespace: String,
+        name: String,
+        reason: String,
+    },
+    #[error("creating the node: {0}")]
+    Node(#[source] ros2_client::NodeCreateError),
+    #[error("parameters: {0}")]
+    Params(#[from] ParamsError),
+    #[error("spinner: {0}")]
+    Spinner(#[source] ros2_client::CreateError),
+    #[error("signal handler: {0}")]
+    Signal(#[from] ctrlc::Error),
+    #[error("tokio runtime: {0}")]
+    Runtime(#[from] std::io::Error),
+}
+
+/// A started node, before its own endpoints exist.
+pub struct Started {
+    pub ros: RosArgs,
+    pub node: Node,
+    pub store: Arc<ParameterStore>,
+    /// Accepted run-time parameter changes.
+    pub changes: Option<UnboundedReceiver<Changes>>,
+    server: Option<ParameterServer>,
+}
+
+/// Either run the node, or the command line asked for something else that is done.
+pub enum Start {
+    Run(Box<Started>),
+    /// `--help` or `--parameters-markdown` was answered.
+    Done,
+}
+
+/// Parse `std::env::args()`, answer `--help` (prints `help`) and `--parameters-markdown`,
+/// create the context from `ROS_DOMAIN_ID` / `ROS_AUTOMATIC_DISCOVERY_RANGE` /
+/// `ROS_LOCALHOST_ONLY` (ros2-client reads none of them), the node (name and namespace
+/// after `-r __node:=` / `-r __ns:=`) and its parameter server over `decls`.
+pub fn start(
+    default_name: &str,
+    help: &str,
+    decls: Vec<ParamDecl>,
+    validator: Validator,
+) -> Result<Start, StartError> {
+    let argv: Vec<String> = std::env::args().collect();
+    let ros = RosArgs::parse(&argv, default_name, "/")?;
+    let own = |flag: &str| ros.node_args.iter().skip(1).any(|a| a == flag);
+    if own("--parameters-markdown") {
+        print!("{}", crate::params::markdown_table(&decls));
+        return Ok(Start::Done);
+    }
+    if own("--help") || own("-h") {
+        println!("{help}");
+        return Ok(Start::Done);
+    }
+    let discovery = DiscoveryConfig::from_process_env()?;
+    let context = build_context(&discovery)?;
+    let name = ros
+        .node_name
+        .clone()
+        .unwrap_or_else(|| default_name.to_string());
+    let namespace = ros.namespace.clone().unwrap_or_else(|| "/".to_string());
+    let node_name = NodeName::new(&namespace, &name).map_err(|e| StartError::NodeName {
+        namespace: namespace.clone(),
+        name: name.clone(),
+        reason: format!("{e:?}"),
+    })?;
+    let mut node = context
+        .new_node(
+            node_name,
+            // Our own parameter services replace ros2-client's (which cannot describe).
+            NodeOptions::new()
+                .enable_rosout(true)
+                .start_parameter_services(false),
+        )
+        .map_err(StartError::Node)?;
+    let overrides: Vec<(String, ParameterValue)> = ros
+        .params
+        .iter()
+        .map(|(k, v)| (k.clone(), v.clone().into()))
+        .collect();
+    let (server, changes) = ParameterServer::new(&mut node, decls, overrides, validator)?;
+    Ok(Start::Run(Box::new(Started {
+        ros,
+        node,
+        store: server.store(),
+        changes: Some(changes),
+        server: Some(server),
+    })))
+}
+
+impl Started {
+    /// The topic name after `-r from:=to` remapping.
+    pub fn topic(&self, name: &str) -> String {
+        self.ros.remap_topic(name)
+    }
+
+    /// Install the SIGINT/SIGTERM handler (sets the returned flag) and start a one-worker
+    /// tokio runtime running the DDS spinner and the parameter services. Call after the
+    /// node's endpoints are created; drop the node before the runtime when done.
+    pub fn spawn_services(
+        &mut self,
+        thread_name: &str,
+    ) -> Result<(tokio::runtime::Runtime, Arc<AtomicBool>), StartError> {
+        let stop = Arc::new(AtomicBool::new(false));
+        {
+            let stop = Arc::clone(&stop);
+            ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst))?;
+        }
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(1)
+            .enable_all()
+            .thread_name(thread_name)
+            .build()?;
+        runtime.spawn(self.node.spinner().map_err(StartError::Spinner)?.spin());
+        if let Some(server) = self.server.take() {
+            runtime.spawn(server.serve());
+        }
+        Ok((runtime, stop))
+    }
+}
