@@ -34,9 +34,13 @@ cargo test -p plant_sim -p farc_controller --no-default-features
 step "node binaries (release, used by the DDS tests)"
 cargo build --release -p plant_sim --bin plant_sim -p farc_controller --bin farc_controller
 
-step "Rust tests (workspace, all features; DDS tests in a loopback-only network namespace)"
-cargo test --workspace --all-features --exclude system_tests
-tests/netns.sh cargo test --release -p system_tests
+step "Rust tests (workspace, all features), run inside a loopback-only network namespace"
+# Build first (cargo may need the registry), then run offline inside the namespace: some
+# tests create DDS participants, whose traffic must never reach a real interface.
+cargo test --workspace --all-features --exclude system_tests --no-run
+cargo test --release -p system_tests --no-run
+tests/netns.sh cargo test --offline --workspace --all-features --exclude system_tests
+tests/netns.sh cargo test --offline --release -p system_tests
 
 step "Python tests (rclpy as a real ROS 2 client)"
 # shellcheck source=../launch_scripts/python_env.sh
