@@ -329,6 +329,17 @@ impl ControlLoop {
         }
     }
 
+    /// No fresh state: zero torque, counted, and the reason for diagnostics.
+    fn hold_zero(&mut self, had_state: bool) {
+        self.tau.fill(0.0);
+        self.stale_periods += 1;
+        self.last_state = if had_state {
+            "stale state"
+        } else {
+            "no state yet"
+        };
+    }
+
     fn load_state(&mut self) -> Option<(u64, Option<Instant>, i64)> {
         let n = self.n();
         let st = self.output.read();
@@ -533,13 +544,7 @@ impl ControlLoop {
                 self.step(t, dt);
                 self.last_state = "ok";
             } else {
-                self.tau.fill(0.0);
-                self.stale_periods += 1;
-                self.last_state = if state.is_none() {
-                    "no state yet"
-                } else {
-                    "stale state"
-                };
+                self.hold_zero(state.is_some());
             }
             let monitor = fresh
                 && self
@@ -606,13 +611,7 @@ impl ControlLoop {
                 _ if woke.duration_since(last_output) >= period
                     && age.is_none_or(|a| a > timeout) =>
                 {
-                    self.tau.fill(0.0);
-                    self.stale_periods += 1;
-                    self.last_state = if state.is_none() {
-                        "no state yet"
-                    } else {
-                        "stale state"
-                    };
+                    self.hold_zero(state.is_some());
                     self.publish(wall_ns(), false);
                     last_output = Instant::now();
                 }
@@ -679,14 +678,8 @@ impl ControlLoop {
                 let newest = state.map(|(_, _, s)| s);
                 let stale = newest.is_none_or(|s| clock - s > timeout_ns);
                 if clock >= deadline && stale {
-                    self.tau.fill(0.0);
-                    self.stale_periods += 1;
+                    self.hold_zero(state.is_some());
                     self.periods += 1;
-                    self.last_state = if state.is_none() {
-                        "no state yet"
-                    } else {
-                        "stale state"
-                    };
                     let t0 = *self.t0_sim.get_or_insert(deadline);
                     self.trajectory
                         .sample((deadline - t0) as f64 * 1e-9, &mut self.reference);
