@@ -31,6 +31,8 @@ pub mod builtin_interfaces;
 pub mod diagnostic_msgs;
 pub mod geometry_msgs;
 pub mod nav_msgs;
+pub mod rcl_interfaces;
+pub mod recorded;
 pub mod rosgraph_msgs;
 pub mod sensor_msgs;
 pub mod std_msgs;
@@ -47,6 +49,8 @@ pub use geometry_msgs::{
     Vector3Stamped,
 };
 pub use nav_msgs::Odometry;
+pub use rcl_interfaces::{Parameter, ParameterEvent, ParameterValue};
+pub use recorded::Recorded;
 pub use rosgraph_msgs::Clock;
 pub use sensor_msgs::{JointState, JointStateLengthError};
 pub use std_msgs::{Float64MultiArray, Header, MultiArrayDimension, MultiArrayLayout};
@@ -114,5 +118,8 @@ macro_rules! for_each_message {
         $m!($crate::DiagnosticStatus);
         $m!($crate::DiagnosticArray);
         $m!($crate::Clock);
+        $m!($crate::ParameterValue);
+        $m!($crate::Parameter);
+        $m!($crate::ParameterEvent);
     };
 }

@@ -24,6 +24,7 @@ from geometry_msgs.msg import (
     Vector3Stamped,
 )
 from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import Parameter, ParameterEvent, ParameterValue
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension, MultiArrayLayout
@@ -134,6 +135,9 @@ CASES: dict[str, Callable[[], object]] = {
     "diagnostic_status_default": DiagnosticStatus,
     "diagnostic_array_default": DiagnosticArray,
     "clock_default": Clock,
+    "parameter_value_default": ParameterValue,
+    "parameter_default": Parameter,
+    "parameter_event_default": ParameterEvent,
     # Non-trivial values.
     "time_negative": lambda: time_from_nanos(-1_500_000_001),
     "time_extremes": lambda: t(I32_MAX, 999_999_999),
@@ -196,4 +200,28 @@ CASES: dict[str, Callable[[], object]] = {
     ),
     "diagnostic_array": diagnostic_array,
     "clock": lambda: Clock(clock=time_from_nanos(3_600_000_000_123)),
+    "parameter_event": lambda: ParameterEvent(
+        stamp=t(12, 500_000_000),
+        node="/plant_sim",
+        new_parameters=[],
+        changed_parameters=[
+            Parameter(name="gravity_mode", value=ParameterValue(type=4, string_value="space")),
+            Parameter(
+                name="mixed",
+                value=ParameterValue(
+                    type=8,
+                    bool_value=True,
+                    integer_value=-7,
+                    double_value=0.25,
+                    string_value="ä",
+                    byte_array_value=[b"\x01", b"\x02", b"\x03"],
+                    bool_array_value=[True, False],
+                    integer_array_value=[-(2**63), 5],
+                    double_array_value=[200.0, -1.5],
+                    string_array_value=["j1", "joint_2"],
+                ),
+            ),
+        ],
+        deleted_parameters=[Parameter(name="old", value=ParameterValue())],
+    ),
 }

@@ -13,8 +13,9 @@
 
 use msgs::{
     Clock, DiagnosticArray, DiagnosticStatus, Float64MultiArray, Header, JointState, KeyValue,
-    MultiArrayDimension, MultiArrayLayout, Odometry, Point, PointStamped, Pose, PoseWithCovariance,
-    Quaternion, RosMessage, Time, Twist, TwistWithCovariance, Vector3, Vector3Stamped,
+    MultiArrayDimension, MultiArrayLayout, Odometry, Parameter, ParameterEvent, ParameterValue,
+    Point, PointStamped, Pose, PoseWithCovariance, Quaternion, RosMessage, Time, Twist,
+    TwistWithCovariance, Vector3, Vector3Stamped,
 };
 
 /// One golden case with its type erased.
@@ -162,6 +163,9 @@ pub fn cases() -> Vec<Box<dyn Case>> {
         case("diagnostic_status_default", DiagnosticStatus::default),
         case("diagnostic_array_default", DiagnosticArray::default),
         case("clock_default", Clock::default),
+        case("parameter_value_default", ParameterValue::default),
+        case("parameter_default", Parameter::default),
+        case("parameter_event_default", ParameterEvent::default),
         // Non-trivial values.
         case("time_negative", || Time::from_nanos(-1_500_000_001)),
         case("time_extremes", || t(i32::MAX, 999_999_999)),
@@ -289,5 +293,35 @@ pub fn cases() -> Vec<Box<dyn Case>> {
             ],
         }),
         case("clock", || Clock::from_nanos(3_600_000_000_123)),
+        case("parameter_event", || ParameterEvent {
+            stamp: t(12, 500_000_000),
+            node: "/plant_sim".into(),
+            new_parameters: vec![],
+            changed_parameters: vec![
+                Parameter {
+                    name: "gravity_mode".into(),
+                    value: ParameterValue::string("space"),
+                },
+                Parameter {
+                    name: "mixed".into(),
+                    value: ParameterValue {
+                        type_: msgs::rcl_interfaces::parameter_type::DOUBLE_ARRAY,
+                        bool_value: true,
+                        integer_value: -7,
+                        double_value: 0.25,
+                        string_value: "ä".into(),
+                        byte_array_value: vec![1, 2, 3],
+                        bool_array_value: vec![true, false],
+                        integer_array_value: vec![i64::MIN, 5],
+                        double_array_value: vec![200.0, -1.5],
+                        string_array_value: vec!["j1".into(), "joint_2".into()],
+                    },
+                },
+            ],
+            deleted_parameters: vec![Parameter {
+                name: "old".into(),
+                value: ParameterValue::default(),
+            }],
+        }),
     ]
 }
