@@ -1,0 +1,411 @@
+"""launch_scripts/record.py: the nodes' topics into rosbag2 bags that rosbags' own reader opens.
+
+1. A live closed loop (plant_sim + farc_controller) with a ground -> space switch, recorded by
+   two recorders at once (MCAP stopped by SIGINT, sqlite3 stopped by SIGTERM) while an rclpy
+   subscriber watches the same topics. Each bag opens with ``rosbags.highlevel.AnyReader``:
+   every topic with its type, message definition and the RIHS01 hash ROS 2 Kilted computes
+   (rclpy's own hashes), the publishers' offered QoS; counts at the nodes' rates; log times =
+   receive times (system clock); decoded messages equal what rclpy received (by header stamp);
+   the plant's applied effort is the controller's command; the end effector is FK(q); the
+   ``gravity_mode`` parameter event is in the bag, odometry only after it.
+2. Publishers that appear after the recorder started are recorded (a best-effort ``/clock``,
+   a topic typed from the graph), ``--duration`` stops the recorder by itself.
+3. Damaged bags (a truncated .mcap, an overwritten or truncated .db3) make ``AnyReader`` raise
+   ``AnyReaderError`` with a message that says what is wrong; a bag whose recorder was killed
+   with SIGKILL (no metadata.yaml) raises FileNotFoundError naming the missing metadata file.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.interfaces import MessageDefinitionFormat, QosDurability, QosReliability
+from rosbags.typesys import Stores, get_typestore
+
+import nodes
+
+pytestmark = pytest.mark.usefixtures("loopback_discovery")
+
+RECORD = nodes.REPO / "launch_scripts" / "record.py"
+sys.path.insert(0, str(RECORD.parent))
+import record  # noqa: E402  (the table of topics and types)
+
+KILTED = get_typestore(Stores.ROS2_KILTED)
+PARAMETER_EVENTS = "/parameter_events"
+#: What the nodes publish in real time (no /clock: only a lockstep plant publishes it).
+LIVE_TOPICS = [t for t in record.TOPICS if t != nodes.CLOCK]
+RELIABLE_1000 = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class RecorderProcess:
+    """launch_scripts/record.py as a subprocess; its stdout collected line by line."""
+
+    def __init__(self, out: Path, storage: str, *extra: str):
+        self.out = out
+        self.lines: list[str] = []
+        self.proc = subprocess.Popen(
+            [sys.executable, str(RECORD), "-o", str(out), "--storage", storage, *extra],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,
+        )
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    def text(self) -> str:
+        return "\n".join(self.lines)
+
+    def subscribed(self) -> set[str]:
+        return {ln.split()[2] for ln in self.lines if ln.startswith("record: + ")}
+
+    def stop(self, sig=signal.SIGINT, timeout: float = 15.0) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+        return self.wait(timeout)
+
+    def wait(self, timeout: float) -> int:
+        try:
+            rc = self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait(5)
+            raise AssertionError(f"recorder still running after {timeout} s:\n{self.text()}")
+        self._reader.join(5)
+        return rc
+
+    def summary_counts(self) -> dict[str, int]:
+        """topic -> messages, from the summary table printed at the end."""
+        out = {}
+        for ln in self.lines:
+            parts = ln.split()
+            if len(parts) >= 5 and parts[0].startswith("/") and parts[2].isdigit():
+                out[parts[0]] = int(parts[2])
+        return out
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(5)
+
+
+@pytest.fixture
+def recorders():
+    started: list[RecorderProcess] = []
+
+    def start(out: Path, storage: str, *extra: str) -> RecorderProcess:
+        r = RecorderProcess(out, storage, *extra)
+        started.append(r)
+        return r
+
+    yield start
+    for r in started:
+        r.kill()
+        print(f"--- recorder {r.out}:\n" + "\n".join(r.lines[-15:]))
+
+
+def stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def read_bag(path: Path):
+    """{topic: [(log time ns, decoded message)]}, {topic: connection}, metadata counts."""
+    with AnyReader([path]) as reader:
+        conns = {}
+        for c in reader.connections:
+            assert c.topic not in conns, f"two connections for {c.topic}"
+            conns[c.topic] = c
+        msgs: dict[str, list] = {t: [] for t in conns}
+        for c, t, raw in reader.messages():
+            msgs[c.topic].append((t, reader.deserialize(raw, c.msgtype)))
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    return msgs, conns, counts
+
+
+def rclpy_type_hashes(peer) -> dict[str, str]:
+    """The RIHS01 hash rclpy (ROS 2 Kilted) gives each recorded type, read back from the graph."""
+    pubs = {}
+    for i, type_name in enumerate(sorted(set(record.TOPICS.values()))):
+        pubs[type_name] = peer.node.create_publisher(record.message_class(type_name), f"/farc_hash_probe_{i}", 1)
+    out = {}
+    for type_name, pub in pubs.items():
+        (info,) = peer.node.get_publishers_info_by_topic(pub.topic_name)
+        out[type_name] = str(info.topic_type_hash)
+        peer.node.destroy_publisher(pub)
+    return out
+
+
+def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, int], storage: str, summary: dict):
+    msgs, conns, counts = read_bag(bag)
+    suffix = {"mcap": ".mcap", "sqlite3": ".db3"}[storage]
+    assert (bag / f"{bag.name}{suffix}").exists(), sorted(os.listdir(bag))
+    meta = (bag / "metadata.yaml").read_text()
+    assert "version: 9" in meta and f"storage_identifier: {storage}" in meta, meta[:400]
+
+    # Topics, types, definitions, hashes, offered QoS.
+    assert sorted(conns) == sorted(LIVE_TOPICS), f"{storage}: topics {sorted(conns)}"
+    for topic, c in conns.items():
+        assert c.msgtype == record.TOPICS[topic], (topic, c.msgtype)
+        assert c.msgdef.format == MessageDefinitionFormat.MSG and c.msgdef.data.strip(), topic
+        assert c.digest == KILTED.hash_rihs01(c.msgtype) == hashes[c.msgtype], (topic, c.digest, hashes[c.msgtype])
+        assert c.ext.serialization_format == "cdr"
+        offered = c.ext.offered_qos_profiles
+        assert offered, f"{topic}: no offered QoS recorded"
+        if topic != PARAMETER_EVENTS:  # our writers (msgs/src/topics.rs): reliable, volatile
+            assert all(q.reliability == QosReliability.RELIABLE for q in offered), (topic, offered)
+            assert all(q.durability == QosDurability.VOLATILE for q in offered), (topic, offered)
+
+    # Counts: metadata = messages read = the recorder's summary; receive times in the window.
+    for topic in conns:
+        assert counts[topic] == len(msgs[topic]) == summary[topic], (topic, counts[topic], len(msgs[topic]), summary.get(topic))
+        times = [t for t, _ in msgs[topic]]
+        assert all(window_ns[0] <= t <= window_ns[1] for t in times), f"{topic}: log time outside the wall-clock window"
+    js = msgs[nodes.JOINT_STATES]
+    span = (js[-1][0] - js[0][0]) / 1e9
+    rate = (len(js) - 1) / span
+    assert 600 < rate < 1100, f"{storage}: joint states at {rate:.0f} Hz (plant: 1000 Hz)"
+    n_js = len(js)
+    assert 0.9 * n_js < len(msgs[nodes.COMMANDS]) < 1.1 * n_js, (len(msgs[nodes.COMMANDS]), n_js)
+    for topic in (nodes.REFERENCE, nodes.TRACKING_ERROR, nodes.END_EFFECTOR):  # every 10 periods
+        assert 0.08 * n_js < len(msgs[topic]) < 0.12 * n_js, (topic, len(msgs[topic]), n_js)
+    n_diag = len(msgs[nodes.DIAGNOSTICS])  # 1 Hz from each node
+    assert 2 * span - 3 <= n_diag <= 2 * span + 3, (n_diag, span)
+
+    # Decoded values = what rclpy received.
+    def by_stamp(items):
+        return {stamp_ns(m): m for m in items}
+
+    for topic in (nodes.JOINT_STATES, nodes.REFERENCE, nodes.TRACKING_ERROR):
+        bag_msgs = by_stamp(m for _, m in msgs[topic])
+        lo, hi = min(bag_msgs), max(bag_msgs)
+        seen = {s: m for s, m in by_stamp(peer_seen[topic]).items() if lo <= s <= hi}
+        common = seen.keys() & bag_msgs.keys()
+        assert len(common) >= 0.98 * len(seen), f"{storage} {topic}: {len(common)} of {len(seen)} rclpy samples in the bag"
+        for s in common:
+            a, b = bag_msgs[s], seen[s]
+            assert list(a.name) == list(b.name) and a.header.frame_id == b.header.frame_id, (topic, s)
+            for f in ("position", "velocity", "effort"):
+                assert list(getattr(a, f)) == list(getattr(b, f)), (topic, s, f)
+    commands = [tuple(m.data) for _, m in msgs[nodes.COMMANDS]]
+    assert all(len(c) == 2 and all(math.isfinite(v) for v in c) for c in commands)
+    cmd_set = set(commands)
+    seen_cmds = [tuple(m.data) for m in peer_seen[nodes.COMMANDS]]
+    inside = [c for c in seen_cmds if c in cmd_set]
+    assert len(inside) >= 0.9 * min(len(seen_cmds), len(commands)), (len(inside), len(seen_cmds), len(commands))
+    # The plant's applied effort is the controller's torque (a recorded command).
+    efforts = [tuple(m.effort) for _, m in js[len(js) // 10 :]]
+    applied = sum(1 for e in efforts if e in cmd_set)
+    assert applied >= 0.95 * len(efforts), f"{storage}: {applied} of {len(efforts)} efforts are recorded commands"
+    # The end effector is FK(q) (Table 1 links: 1 m each), in frame arm_base.
+    js_by_stamp = by_stamp(m for _, m in js)
+    n_fk = 0
+    for _, p in msgs[nodes.END_EFFECTOR]:
+        q = js_by_stamp.get(stamp_ns(p))
+        if q is None:
+            continue
+        x = math.cos(q.position[0]) + math.cos(q.position[0] + q.position[1])
+        y = math.sin(q.position[0]) + math.sin(q.position[0] + q.position[1])
+        assert p.header.frame_id == "arm_base" and abs(p.point.x - x) < 1e-9 and abs(p.point.y - y) < 1e-9
+        n_fk += 1
+    assert n_fk >= 0.9 * len(msgs[nodes.END_EFFECTOR])
+    # Diagnostics of both nodes, equal to rclpy's.
+    seen_diag = {(stamp_ns(m), tuple(s.hardware_id for s in m.status)): m for m in peer_seen[nodes.DIAGNOSTICS]}
+    ids = set()
+    for _, m in msgs[nodes.DIAGNOSTICS]:
+        ids.update(s.hardware_id for s in m.status)
+        other = seen_diag.get((stamp_ns(m), tuple(s.hardware_id for s in m.status)))
+        if other is not None:
+            assert [(s.message, [(v.key, v.value) for v in s.values]) for s in m.status] == [
+                (s.message, [(v.key, v.value) for v in s.values]) for s in other.status
+            ]
+    assert {"/plant_sim", "/farc_controller"} <= ids, ids
+
+    # The switch: one gravity_mode event of the plant, odometry only after it.
+    events = [
+        (t, ev)
+        for t, ev in msgs[PARAMETER_EVENTS]
+        if ev.node == "/plant_sim" and any(p.name == "gravity_mode" for p in ev.changed_parameters)
+    ]
+    assert len(events) == 1, f"{storage}: plant gravity_mode events {events}"
+    t_switch, ev = events[0]
+    (p,) = [p for p in ev.changed_parameters if p.name == "gravity_mode"]
+    assert p.value.string_value == "space"
+    assert js[0][0] < t_switch < js[-1][0]
+    odom = msgs[nodes.BASE_ODOMETRY]
+    assert odom and all(t > t_switch - 5_000_000 for t, _ in odom), "odometry before the switch"
+    assert all(m.header.frame_id == "orbit" for _, m in odom)
+    seen_ev = [e for e in peer_seen[PARAMETER_EVENTS] if e.node == "/plant_sim"]
+    assert any((e.stamp.sec, e.stamp.nanosec) == (ev.stamp.sec, ev.stamp.nanosec) for e in seen_ev), "the bag's event is not the one rclpy saw"
+    return {t: len(v) for t, v in msgs.items()}, rate
+
+
+@pytest.mark.timeout(60)
+def test_live_run_recorded_in_mcap_and_sqlite3(launch, peer, recorders, tmp_path):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rcl_interfaces.msg import ParameterEvent
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    seen = {
+        nodes.JOINT_STATES: peer.record(JointState, nodes.JOINT_STATES, RELIABLE_1000),
+        nodes.COMMANDS: peer.record(Float64MultiArray, nodes.COMMANDS, RELIABLE_1000),
+        nodes.REFERENCE: peer.record(JointState, nodes.REFERENCE, RELIABLE_1000),
+        nodes.TRACKING_ERROR: peer.record(JointState, nodes.TRACKING_ERROR, RELIABLE_1000),
+        nodes.DIAGNOSTICS: peer.record(DiagnosticArray, nodes.DIAGNOSTICS, RELIABLE_1000),
+        PARAMETER_EVENTS: peer.record(ParameterEvent, PARAMETER_EVENTS, RELIABLE_1000),
+    }
+    hashes = rclpy_type_hashes(peer)
+    launch.plant()
+    launch.controller(nodes.LIMITED)
+    t_start = time.time_ns()
+    bags = {"mcap": tmp_path / "live_mcap", "sqlite3": tmp_path / "live_sqlite3"}
+    recs = {s: recorders(p, s) for s, p in bags.items()}
+    peer.spin_until(
+        lambda: all(r.subscribed() >= set(LIVE_TOPICS) for r in recs.values()),
+        20,
+        "both recorders subscribed to every topic",
+    )
+    plant = nodes.ParamClient(peer, "/plant_sim")
+    peer.spin_for(2.0)
+    assert plant.set("gravity_mode", "space").successful
+    peer.spin_for(2.0)
+    assert recs["mcap"].stop(signal.SIGINT) == 0, recs["mcap"].text()
+    assert recs["sqlite3"].stop(signal.SIGTERM) == 0, recs["sqlite3"].text()
+    t_end = time.time_ns()
+    assert "stopped on SIGINT; bag closed" in recs["mcap"].text()
+    assert "stopped on SIGTERM; bag closed" in recs["sqlite3"].text()
+    peer_msgs = {t: list(r.msgs) for t, r in seen.items()}
+    report = []
+    for storage, bag in bags.items():
+        counts, rate = check_bag(bag, peer_msgs, hashes, (t_start, t_end), storage, recs[storage].summary_counts())
+        report.append(f"{storage}: {rate:.0f} Hz joint states, {counts}")
+    print("\n[bags] " + "\n[bags] ".join(report))
+
+
+@pytest.mark.timeout(40)
+def test_late_publishers_are_recorded_and_duration_stops(peer, recorders, tmp_path):
+    """``--topics`` with /clock (in the table) and a topic typed from its publisher; both
+    publishers start after the recorder; /clock is best effort (sensor data): the recorder
+    subscribes best effort, records its offered QoS, gets the values published; it stops by
+    itself after ``--duration``."""
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import String
+
+    extra = "/farc_test/extra"
+    bag = tmp_path / "late"
+    rec = recorders(bag, "mcap", "--duration", "5", "--topics", nodes.CLOCK, extra.lstrip("/"))
+    peer.spin_until(lambda: "recording 2 topic(s)" in rec.text(), 15, "the recorder started")
+    peer.spin_for(1.0)
+    assert not rec.subscribed()
+    clock_pub = peer.publisher(Clock, nodes.CLOCK, qos_profile_sensor_data)
+    str_pub = peer.publisher(String, extra, 10)
+    sent = {"clock": [], "str": []}
+
+    def make_clock():
+        m = Clock()
+        n = len(sent["clock"])
+        m.clock.sec, m.clock.nanosec = 100 + n // 1000, (n % 1000) * 1_000_000
+        sent["clock"].append((m.clock.sec, m.clock.nanosec))
+        return m
+
+    def make_str():
+        m = String()
+        m.data = f"hello {len(sent['str'])}"
+        sent["str"].append(m.data)
+        return m
+
+    peer.publish_periodically(clock_pub, make_clock, 200.0)
+    peer.publish_periodically(str_pub, make_str, 20.0)
+    peer.spin_until(lambda: rec.proc.poll() is not None, 15, "the recorder to stop after --duration")
+    assert rec.wait(5) == 0, rec.text()
+    assert "stopped after --duration; bag closed" in rec.text()
+    assert rec.subscribed() == {nodes.CLOCK, extra}
+    assert f"+ {nodes.CLOCK} [rosgraph_msgs/msg/Clock] from 1 publisher(s); subscribed best effort" in rec.text()
+    msgs, conns, counts = read_bag(bag)
+    assert conns[extra].msgtype == "std_msgs/msg/String"
+    assert conns[extra].ext.offered_qos_profiles[0].reliability == QosReliability.RELIABLE
+    (q,) = conns[nodes.CLOCK].ext.offered_qos_profiles
+    assert q.reliability == QosReliability.BEST_EFFORT
+    clocks = [(m.clock.sec, m.clock.nanosec) for _, m in msgs[nodes.CLOCK]]
+    assert len(clocks) > 200, len(clocks)  # >= 1 s of 200 Hz after discovery
+    i0 = sent["clock"].index(clocks[0])
+    assert clocks == sent["clock"][i0 : i0 + len(clocks)], "clock values differ from those published (or lost)"
+    strings = [m.data for _, m in msgs[extra]]
+    j0 = sent["str"].index(strings[0])
+    assert len(strings) > 20 and strings == sent["str"][j0 : j0 + len(strings)]
+    assert rec.summary_counts() == counts
+
+
+@pytest.mark.timeout(40)
+def test_damaged_bags_raise_a_clear_rosbags_error(peer, recorders, tmp_path):
+    from sensor_msgs.msg import JointState
+
+    pub = peer.publisher(JointState, nodes.JOINT_STATES, 10)
+
+    def make():
+        m = JointState()
+        m.name = ["joint1", "joint2"]
+        m.position = [0.1, 0.2]
+        return m
+
+    bags = {"mcap": tmp_path / "ok_mcap", "sqlite3": tmp_path / "ok_sqlite3", "killed": tmp_path / "killed_mcap"}
+    recs = {k: recorders(p, "sqlite3" if k == "sqlite3" else "mcap", "--topics", nodes.JOINT_STATES) for k, p in bags.items()}
+    peer.publish_periodically(pub, make, 500.0)
+    peer.spin_until(lambda: all(r.subscribed() for r in recs.values()), 15, "recorders subscribed")
+    peer.spin_for(1.5)
+    for k in ("mcap", "sqlite3"):
+        assert recs[k].stop() == 0, recs[k].text()
+        msgs, _, _ = read_bag(bags[k])
+        assert len(msgs[nodes.JOINT_STATES]) > 300
+    recs["killed"].proc.kill()
+    recs["killed"].wait(5)
+
+    def damaged(src: Path, name: str) -> Path:
+        dst = tmp_path / name
+        shutil.copytree(src, dst)
+        return dst
+
+    def error_of(bag: Path) -> str:
+        with pytest.raises(AnyReaderError) as e:
+            read_bag(bag)
+        return str(e.value)
+
+    b = damaged(bags["mcap"], "trunc_mcap")
+    f = b / "ok_mcap.mcap"
+    os.truncate(f, f.stat().st_size // 2)
+    assert "magic is invalid" in error_of(b)
+
+    b = damaged(bags["sqlite3"], "garbled_sqlite3")
+    f = b / "ok_sqlite3.db3"
+    data = bytearray(f.read_bytes())
+    data[100 : len(data) // 2] = b"\xff" * (len(data) // 2 - 100)
+    f.write_bytes(bytes(data))
+    assert "malformed" in error_of(b)
+
+    b = damaged(bags["sqlite3"], "trunc_sqlite3")
+    f = b / "ok_sqlite3.db3"
+    os.truncate(f, f.stat().st_size // 3)
+    msg = error_of(b)
+    assert "ok_sqlite3.db3" in msg and ("malformed" in msg or "not a database" in msg), msg
+
+    # A recorder killed with SIGKILL closes nothing: no metadata.yaml, no MCAP summary. rosbags
+    # says so with a FileNotFoundError (not wrapped into AnyReaderError by rosbags 0.11.9).
+    assert not (bags["killed"] / "metadata.yaml").exists()
+    assert any(bags["killed"].iterdir()), "the killed recorder created no storage file"
+    with pytest.raises(FileNotFoundError, match="metadata file"):
+        read_bag(bags["killed"])
