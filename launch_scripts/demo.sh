@@ -3,11 +3,36 @@
 # (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST), track the paper's circle on the ground for 10 s,
 # switch the plant to space through its parameter service, 10 s more, print a summary
 # table of the tracking errors of this run, stop everything.
-#   launch_scripts/demo.sh [--ground S] [--space S]
+#   launch_scripts/demo.sh [--ground S] [--space S] [--record DIR [--storage mcap|sqlite3]]
+# --record DIR records the whole run into the rosbag2 bag DIR (launch_scripts/record.py: every
+# topic and /parameter_events, MCAP unless --storage sqlite3), started before the run and
+# closed after it; DIR must not exist. Other options: launch_scripts/demo_driver.py --help.
 # Logs: out/demo/plant_sim.log, out/demo/farc_controller.log.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 repo="$here/.."
+
+# --record DIR is relative to the caller's directory: make it absolute before the cd below,
+# and refuse an existing bag now rather than after the build.
+args=()
+while (($#)); do
+    case "$1" in
+    --record | --record=*)
+        if [[ "$1" == --record=* ]]; then dir="${1#--record=}"; else
+            [[ $# -ge 2 ]] || { echo "demo.sh: --record needs a directory" >&2; exit 2; }
+            dir="$2"; shift
+        fi
+        [[ "$dir" == /* ]] || dir="$PWD/$dir"
+        if [[ -e "$dir" ]]; then
+            echo "demo.sh: $dir exists already (a bag is never overwritten); choose another --record DIR" >&2
+            exit 2
+        fi
+        args+=(--record "$dir")
+        ;;
+    *) args+=("$1") ;;
+    esac
+    shift
+done
 cd "$repo"
 
 "$here/setup_python.sh" >/dev/null
@@ -32,4 +57,4 @@ echo "nodes started on ROS_DOMAIN_ID=$ROS_DOMAIN_ID (loopback only)"
 
 # shellcheck source=python_env.sh
 source "$here/python_env.sh"
-python "$here/demo_driver.py" "$@"
+python "$here/demo_driver.py" ${args[@]+"${args[@]}"}

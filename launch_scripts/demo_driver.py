@@ -3,20 +3,31 @@ switch the plant to orbit through its parameter service, watch again, print a su
 
 Run by launch_scripts/demo.sh (which starts the nodes); usable alone against running nodes:
     python launch_scripts/demo_driver.py --ground 10 --space 10
+    python launch_scripts/demo_driver.py --record out/demo/bag            # also record a bag
+    python launch_scripts/demo_driver.py --record out/demo/bag_db --storage sqlite3
+
+With --record DIR the run is recorded by launch_scripts/record.py (every topic of the
+project and /parameter_events, MCAP unless --storage sqlite3): started first, the phases
+begin once it has subscribed, stopped (SIGINT, the bag closed) after the last phase.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import signal
+import subprocess
 import sys
+import threading
 import time
+from pathlib import Path
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -130,6 +141,58 @@ class Driver(Node):
         return r.successful
 
 
+RECORD = Path(__file__).resolve().parent / "record.py"
+#: What the recorder must have subscribed before the run starts: every topic of the table the
+#: nodes publish in real time (/clock only comes from a lockstep plant).
+RECORD_WAIT_FOR = ("/joint_states", "/effort_controller/commands", "/farc_controller/reference",
+                   "/farc_controller/tracking_error", "/diagnostics", "/plant_sim/base_odometry",
+                   "/plant_sim/end_effector", "/parameter_events")
+
+
+class BagRecorder:
+    """launch_scripts/record.py as a child process; its output kept, warnings shown live."""
+
+    def __init__(self, out: Path, storage: str):
+        self.out = out
+        self.lines: list[str] = []
+        self.proc = subprocess.Popen(
+            [sys.executable, str(RECORD), "-o", str(out), "--storage", storage],
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            start_new_session=True,  # stopped by us (SIGINT), not by the terminal's Ctrl-C
+        )
+        self.thread = threading.Thread(target=self._read, daemon=True)
+        self.thread.start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            line = line.rstrip("\n")
+            self.lines.append(line)
+            if line.startswith(("record: warning", "record: error")):
+                print(line, flush=True)
+
+    def subscribed(self) -> set[str]:
+        return {ln.split()[2] for ln in self.lines if ln.startswith("record: + ")}
+
+    def wait_subscribed(self, topics, timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end and self.proc.poll() is None:
+            if self.subscribed() >= set(topics):
+                return True
+            time.sleep(0.05)
+        return self.subscribed() >= set(topics)
+
+    def stop(self) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+        try:
+            rc = self.proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            rc = self.proc.wait()
+        self.thread.join(timeout=5)
+        return rc
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--ground", type=float, default=10.0, help="seconds on the ground")
@@ -138,10 +201,28 @@ def main() -> int:
     ap.add_argument("--plant", default="/plant_sim")
     ap.add_argument("--controller", default="/farc_controller")
     ap.add_argument("--wait", type=float, default=30.0, help="seconds to wait for the nodes")
+    ap.add_argument("--record", type=Path, metavar="DIR", help="record the run into the rosbag2 bag DIR (must not exist)")
+    ap.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="storage of --record (default mcap)")
     args = ap.parse_args()
+    if args.record is not None and args.record.exists():
+        print(f"{args.record} exists already: a bag is never overwritten, choose another --record DIR", file=sys.stderr)
+        return 2
+    recorder = None
+    if args.record is not None:
+        args.record.parent.mkdir(parents=True, exist_ok=True)
+        recorder = BagRecorder(args.record, args.storage)
     rclpy.init()
     d = Driver(args.plant, args.controller)
     try:
+        if recorder is not None:
+            if recorder.wait_subscribed(RECORD_WAIT_FOR, args.wait):
+                print(f"recording into {args.record} ({args.storage})", flush=True)
+            elif recorder.proc.poll() is not None:
+                print("the recorder exited:\n" + "\n".join(recorder.lines), file=sys.stderr)
+                return 1
+            else:
+                missing = sorted(set(RECORD_WAIT_FOR) - recorder.subscribed())
+                print(f"recording into {args.record}, but no publisher yet on {', '.join(missing)}", flush=True)
         end = time.monotonic() + args.wait
         while (d.joint_states == 0 or not d.pending_ref) and time.monotonic() < end:
             rclpy.spin_once(d, timeout_sec=0.05)
@@ -159,6 +240,9 @@ def main() -> int:
         d.phase = space
         d.spin_for(args.space)
         d.phase = None
+        record_rc = None
+        if recorder is not None:  # stop recording with the run
+            record_rc = recorder.stop()
         rows = []
         for ph, length in ((ground, args.ground), (space, args.space)):
             for label, skip in (("whole phase", 0.0), (f"after {args.skip:.0f} s", args.skip)):
@@ -180,10 +264,24 @@ def main() -> int:
                     "dropped_commands", "command_timeouts", "gravity_mode")
             shown = ", ".join(f"{k}={kv[k]}" for k in keys if k in kv)
             print(f"{name}: {kv.get('_message', '')} ({shown})")
+        if recorder is not None:
+            summary = [ln for ln in recorder.lines if not ln.startswith(("record: +", "record: recording"))]
+            print("\n" + "\n".join(summary))
+            recorder = None
+            if record_rc != 0:
+                print(f"the recorder failed (exit {record_rc}); the bag at {args.record} may be unreadable", file=sys.stderr)
+                return 1
+            print(f"\nbag: {args.record.resolve()} ({args.storage}; open it with rosbags.highlevel.AnyReader)")
         return 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        print("\ninterrupted", file=sys.stderr)
+        return 130
     finally:
+        if recorder is not None:  # an early return or Ctrl-C: still close the bag
+            rc = recorder.stop()
+            print(f"recording stopped (exit {rc}): {args.record}", file=sys.stderr)
         d.destroy_node()
-        rclpy.shutdown()
+        rclpy.try_shutdown()
 
 
 if __name__ == "__main__":

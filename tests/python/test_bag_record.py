@@ -13,6 +13,8 @@
 3. Damaged bags (a truncated .mcap, an overwritten or truncated .db3) make ``AnyReader`` raise
    ``AnyReaderError`` with a message that says what is wrong; a bag whose recorder was killed
    with SIGKILL (no metadata.yaml) raises FileNotFoundError naming the missing metadata file.
+4. ``demo_driver.py --record DIR`` (the demo's one flag) records its run, switch included, and
+   refuses an existing DIR.
 """
 
 from __future__ import annotations
@@ -409,3 +411,32 @@ def test_damaged_bags_raise_a_clear_rosbags_error(peer, recorders, tmp_path):
     assert any(bags["killed"].iterdir()), "the killed recorder created no storage file"
     with pytest.raises(FileNotFoundError, match="metadata file"):
         read_bag(bags["killed"])
+
+
+@pytest.mark.timeout(60)
+def test_demo_driver_records_its_run(launch, tmp_path):
+    """``demo_driver.py --record DIR`` (what ``demo.sh --record DIR`` runs): the recorder is up
+    before the phases, stopped after them; the bag holds the whole run and the switch."""
+    launch.plant()
+    launch.controller(nodes.LIMITED)
+    bag = tmp_path / "demo" / "bag"
+    proc = subprocess.run(
+        [sys.executable, str(RECORD.parent / "demo_driver.py"), "--ground", "1.5", "--space", "1.5", "--record", str(bag)],
+        capture_output=True,
+        text=True,
+        timeout=50,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert f"bag: {bag} (mcap" in proc.stdout, proc.stdout
+    assert "stopped on SIGINT; bag closed" in proc.stdout
+    msgs, conns, counts = read_bag(bag)
+    assert sorted(conns) == sorted(LIVE_TOPICS)
+    assert counts[nodes.JOINT_STATES] > 2000, counts  # >= 3 s at 1 kHz
+    (ev,) = [m for _, m in msgs[PARAMETER_EVENTS] if m.node == "/plant_sim"]
+    assert [(p.name, p.value.string_value) for p in ev.changed_parameters] == [("gravity_mode", "space")]
+    assert counts[nodes.BASE_ODOMETRY] > 50, counts
+    # A second run refuses to overwrite the bag.
+    again = subprocess.run(
+        [sys.executable, str(RECORD.parent / "demo_driver.py"), "--record", str(bag)], capture_output=True, text=True, timeout=20
+    )
+    assert again.returncode == 2 and "exists already" in again.stderr
