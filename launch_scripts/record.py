@@ -29,8 +29,11 @@ keep last 1000 (a buffer while Python catches up). A best-effort publisher joini
 subscribed reliable makes the recorder resubscribe best effort.
 
 Stops on SIGINT / SIGTERM / SIGHUP or after `--duration` seconds, closes the bag (readable
-afterwards) and prints per topic the message count, rate and the samples the middleware
-reported lost. Exit code 0 if the bag was closed cleanly.
+afterwards) and prints per topic the message count, rate, the samples missed (gaps in each
+publisher's sequence numbers after its first received sample: lost in transport, or dropped
+from a reliable writer's keep-last history before this reader got them, e.g. when the
+machine is overloaded) and those the middleware reported lost; the missed counts are also in
+the bag's custom data (`farc.missed`). Exit code 0 if the bag was closed cleanly.
 """
 
 from __future__ import annotations
@@ -126,7 +129,9 @@ class Stream:
     reliable: bool = False
     publishers: set = field(default_factory=set)  # gids seen
     count: int = 0
-    lost: int = 0
+    lost: int = 0  # samples the middleware reported lost (message_lost events)
+    gaps: int = 0  # publication sequence numbers never received, summed over publishers
+    last_seq: dict = field(default_factory=dict)  # publisher gid -> last sequence number
     first_ns: int = 0
     last_ns: int = 0
     warned_types: set = field(default_factory=set)
@@ -207,6 +212,15 @@ class Recorder:
         def on_msg(data, info, s=s) -> None:
             t = info.get("received_timestamp") or time.time_ns()
             writer.write(conn, t, data)
+            seq = info.get("publication_sequence_number")
+            gid = info.get("publisher_gid")
+            if seq is not None and gid is not None:
+                key = bytes(gid["data"])
+                last = s.last_seq.get(key)
+                if last is not None and seq > last + 1:
+                    s.gaps += seq - last - 1
+                if last is None or seq > last:
+                    s.last_seq[key] = seq
             if s.count == 0:
                 s.first_ns = t
             s.count += 1
@@ -241,19 +255,27 @@ class Recorder:
 
     def summary(self, elapsed: float) -> list[str]:
         rows = [
-            f"{'topic':<34} {'type':<38} {'messages':>8} {'rate Hz':>9} {'lost':>5}",
+            f"{'topic':<34} {'type':<38} {'messages':>8} {'rate Hz':>9} {'missed':>6} {'lost':>5}",
         ]
         for s in self.streams.values():
             if s.connection is None:
-                rows.append(f"{s.name:<34} {(s.type_name or '?'):<38} {'-':>8} {'-':>9} {'-':>5}  (no publisher seen)")
+                rows.append(f"{s.name:<34} {(s.type_name or '?'):<38} {'-':>8} {'-':>9} {'-':>6} {'-':>5}  (no publisher seen)")
                 continue
             span = (s.last_ns - s.first_ns) / 1e9
             rate = (s.count - 1) / span if s.count > 1 and span > 0 else 0.0
-            rows.append(f"{s.name:<34} {s.type_name:<38} {s.count:>8} {rate:>9.1f} {s.lost:>5}")
+            rows.append(f"{s.name:<34} {s.type_name:<38} {s.count:>8} {rate:>9.1f} {s.gaps:>6} {s.lost:>5}")
         total = sum(s.count for s in self.streams.values())
+        gaps = sum(s.gaps for s in self.streams.values())
         lost = sum(s.lost for s in self.streams.values())
-        rows.append(f"total {total} messages in {elapsed:.1f} s; {lost} reported lost by the middleware")
+        rows.append(
+            f"total {total} messages in {elapsed:.1f} s; missed {gaps} (gaps in the publishers' sequence numbers "
+            f"after their first received sample); {lost} reported lost by the middleware"
+        )
         return rows
+
+    def missed(self) -> str:
+        """``topic=missed,...`` for the bag's custom data."""
+        return ",".join(f"{s.name}={s.gaps}" for s in self.streams.values() if s.connection is not None)
 
 
 def _is_reliable(qos) -> bool:
@@ -347,6 +369,7 @@ def main(argv=None) -> int:
     elapsed = time.monotonic() - t0
     rec.unsubscribe()
     try:
+        writer.set_custom_data("farc.missed", rec.missed())
         writer.close()
     except Exception as e:  # noqa: BLE001
         log(f"error closing the bag: {e!r}")

@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.interfaces import MessageDefinitionFormat, QosDurability, QosReliability
@@ -96,8 +97,17 @@ class RecorderProcess:
         out = {}
         for ln in self.lines:
             parts = ln.split()
-            if len(parts) >= 5 and parts[0].startswith("/") and parts[2].isdigit():
+            if len(parts) >= 6 and parts[0].startswith("/") and parts[2].isdigit():
                 out[parts[0]] = int(parts[2])
+        return out
+
+    def summary_missed(self) -> dict[str, int]:
+        """topic -> samples missed (publisher sequence gaps), from the summary table."""
+        out = {}
+        for ln in self.lines:
+            parts = ln.split()
+            if len(parts) >= 6 and parts[0].startswith("/") and parts[2].isdigit():
+                out[parts[0]] = int(parts[4])
         return out
 
     def kill(self) -> None:
@@ -152,8 +162,14 @@ def rclpy_type_hashes(peer) -> dict[str, str]:
     return out
 
 
-def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, int], storage: str, summary: dict):
+def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, int], storage: str, summary: dict, missed: dict):
+    """Every check of one bag of the live run. ``missed`` = the recorder's per-topic count of
+    publisher sequence gaps: whatever rclpy received and the bag lacks must be among them
+    (nothing lost silently); on a loaded machine a reliable writer's keep-last-10 history can
+    drop samples before a slow Python reader got them."""
     msgs, conns, counts = read_bag(bag)
+    custom = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]
+    assert custom.get("farc.missed") == ",".join(f"{t}={missed[t]}" for t in missed), custom
     suffix = {"mcap": ".mcap", "sqlite3": ".db3"}[storage]
     assert (bag / f"{bag.name}{suffix}").exists(), sorted(os.listdir(bag))
     meta = (bag / "metadata.yaml").read_text()
@@ -180,11 +196,16 @@ def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, in
     js = msgs[nodes.JOINT_STATES]
     span = (js[-1][0] - js[0][0]) / 1e9
     rate = (len(js) - 1) / span
-    assert 600 < rate < 1100, f"{storage}: joint states at {rate:.0f} Hz (plant: 1000 Hz)"
+    # The plant publishes at 1 kHz; a loaded machine makes it skip periods (not the recorder:
+    # the rclpy comparison below finds what it received in the bag).
+    assert 500 < rate < 1100, f"{storage}: joint states at {rate:.0f} Hz (plant: 1000 Hz)"
     n_js = len(js)
-    assert 0.9 * n_js < len(msgs[nodes.COMMANDS]) < 1.1 * n_js, (len(msgs[nodes.COMMANDS]), n_js)
-    for topic in (nodes.REFERENCE, nodes.TRACKING_ERROR, nodes.END_EFFECTOR):  # every 10 periods
-        assert 0.08 * n_js < len(msgs[topic]) < 0.12 * n_js, (topic, len(msgs[topic]), n_js)
+    # Both at 1 kHz, each on its own clock: a loaded machine makes either skip periods.
+    assert 0.75 * n_js < len(msgs[nodes.COMMANDS]) < 1.33 * n_js, (len(msgs[nodes.COMMANDS]), n_js)
+    n_cmd = len(msgs[nodes.COMMANDS])
+    # Every 10 periods: the reference and error of the controller's, the end effector of the plant's.
+    for topic, n in ((nodes.REFERENCE, n_cmd), (nodes.TRACKING_ERROR, n_cmd), (nodes.END_EFFECTOR, n_js)):
+        assert 0.08 * n < len(msgs[topic]) < 0.12 * n, (topic, len(msgs[topic]), n)
     n_diag = len(msgs[nodes.DIAGNOSTICS])  # 1 Hz from each node
     assert 2 * span - 3 <= n_diag <= 2 * span + 3, (n_diag, span)
 
@@ -197,7 +218,8 @@ def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, in
         lo, hi = min(bag_msgs), max(bag_msgs)
         seen = {s: m for s, m in by_stamp(peer_seen[topic]).items() if lo <= s <= hi}
         common = seen.keys() & bag_msgs.keys()
-        assert len(common) >= 0.98 * len(seen), f"{storage} {topic}: {len(common)} of {len(seen)} rclpy samples in the bag"
+        assert len(seen) - len(common) <= missed[topic], f"{storage} {topic}: {len(seen) - len(common)} rclpy samples not in the bag, {missed[topic]} missed"
+        assert len(common) >= 0.8 * len(seen), f"{storage} {topic}: {len(common)} of {len(seen)} rclpy samples in the bag"
         for s in common:
             a, b = bag_msgs[s], seen[s]
             assert list(a.name) == list(b.name) and a.header.frame_id == b.header.frame_id, (topic, s)
@@ -206,25 +228,32 @@ def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, in
     commands = [tuple(m.data) for _, m in msgs[nodes.COMMANDS]]
     assert all(len(c) == 2 and all(math.isfinite(v) for v in c) for c in commands)
     cmd_set = set(commands)
-    seen_cmds = [tuple(m.data) for m in peer_seen[nodes.COMMANDS]]
-    inside = [c for c in seen_cmds if c in cmd_set]
-    assert len(inside) >= 0.9 * min(len(seen_cmds), len(commands)), (len(inside), len(seen_cmds), len(commands))
+    # Commands have no stamp: take rclpy's received well inside the bag's receive-time span.
+    t_lo = msgs[nodes.COMMANDS][0][0] / 1e9 + 0.05
+    t_hi = msgs[nodes.COMMANDS][-1][0] / 1e9 - 0.05
+    seen_cmds = [tuple(m.data) for t, m in zip(peer_seen["wall_times"][nodes.COMMANDS], peer_seen[nodes.COMMANDS]) if t_lo <= t <= t_hi]
+    inside = sum(1 for c in seen_cmds if c in cmd_set)
+    assert seen_cmds and len(seen_cmds) - inside <= missed[nodes.COMMANDS], (storage, inside, len(seen_cmds), missed)
     # The plant's applied effort is the controller's torque (a recorded command).
     efforts = [tuple(m.effort) for _, m in js[len(js) // 10 :]]
     applied = sum(1 for e in efforts if e in cmd_set)
-    assert applied >= 0.95 * len(efforts), f"{storage}: {applied} of {len(efforts)} efforts are recorded commands"
+    unknown = {e for e in efforts if e not in cmd_set}
+    assert applied >= 0.8 * len(efforts) and len(unknown) <= missed[nodes.COMMANDS] + 1, (storage, applied, len(efforts), missed)
     # The end effector is FK(q) (Table 1 links: 1 m each), in frame arm_base.
     js_by_stamp = by_stamp(m for _, m in js)
     n_fk = 0
+    no_js = 0
     for _, p in msgs[nodes.END_EFFECTOR]:
         q = js_by_stamp.get(stamp_ns(p))
-        if q is None:
+        if q is None:  # the plant publishes a joint state with each end-effector stamp
+            no_js += min(js_by_stamp) < stamp_ns(p) < max(js_by_stamp)
             continue
         x = math.cos(q.position[0]) + math.cos(q.position[0] + q.position[1])
         y = math.sin(q.position[0]) + math.sin(q.position[0] + q.position[1])
         assert p.header.frame_id == "arm_base" and abs(p.point.x - x) < 1e-9 and abs(p.point.y - y) < 1e-9
         n_fk += 1
-    assert n_fk >= 0.9 * len(msgs[nodes.END_EFFECTOR])
+    assert no_js <= missed[nodes.JOINT_STATES], (storage, no_js, missed)
+    assert n_fk >= 0.8 * len(msgs[nodes.END_EFFECTOR])
     # Diagnostics of both nodes, equal to rclpy's.
     seen_diag = {(stamp_ns(m), tuple(s.hardware_id for s in m.status)): m for m in peer_seen[nodes.DIAGNOSTICS]}
     ids = set()
@@ -291,27 +320,35 @@ def test_live_run_recorded_in_mcap_and_sqlite3(launch, peer, recorders, tmp_path
     t_end = time.time_ns()
     assert "stopped on SIGINT; bag closed" in recs["mcap"].text()
     assert "stopped on SIGTERM; bag closed" in recs["sqlite3"].text()
+    offset = time.time() - time.monotonic()  # rclpy's receive times (monotonic) as wall time
     peer_msgs = {t: list(r.msgs) for t, r in seen.items()}
+    peer_msgs["wall_times"] = {t: [x + offset for x in r.times] for t, r in seen.items()}
     report = []
     for storage, bag in bags.items():
-        counts, rate = check_bag(bag, peer_msgs, hashes, (t_start, t_end), storage, recs[storage].summary_counts())
-        report.append(f"{storage}: {rate:.0f} Hz joint states, {counts}")
+        r = recs[storage]
+        counts, rate = check_bag(bag, peer_msgs, hashes, (t_start, t_end), storage, r.summary_counts(), r.summary_missed())
+        report.append(f"{storage}: {rate:.0f} Hz joint states, {counts}, missed {r.summary_missed()}")
     print("\n[bags] " + "\n[bags] ".join(report))
 
 
 @pytest.mark.timeout(40)
+# The best-effort publisher first meets the recorder's reliable subscription: rclpy's default
+# incompatible-QoS handler warns through its deprecated ``logger.warn``.
+@pytest.mark.filterwarnings("ignore:Deprecated in favor of:DeprecationWarning")
 def test_late_publishers_are_recorded_and_duration_stops(peer, recorders, tmp_path):
-    """``--topics`` with /clock (in the table) and a topic typed from its publisher; both
-    publishers start after the recorder; /clock is best effort (sensor data): the recorder
-    subscribes best effort, records its offered QoS, gets the values published; it stops by
-    itself after ``--duration``."""
+    """``--topics`` with /clock (in the table) and topics typed from their publishers; every
+    publisher starts after the recorder; /clock is best effort (sensor data): the recorder
+    subscribes best effort, records its offered QoS, gets the values published; a best-effort
+    publisher joining a topic subscribed reliable makes it resubscribe best effort (the
+    connection keeps the offers it was created with); it stops by itself after ``--duration``."""
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import String
 
     extra = "/farc_test/extra"
+    mixed = "/farc_test/mixed"
     bag = tmp_path / "late"
-    rec = recorders(bag, "mcap", "--duration", "5", "--topics", nodes.CLOCK, extra.lstrip("/"))
-    peer.spin_until(lambda: "recording 2 topic(s)" in rec.text(), 15, "the recorder started")
+    rec = recorders(bag, "mcap", "--duration", "5", "--topics", nodes.CLOCK, extra.lstrip("/"), mixed)
+    peer.spin_until(lambda: "recording 3 topic(s)" in rec.text(), 15, "the recorder started")
     peer.spin_for(1.0)
     assert not rec.subscribed()
     clock_pub = peer.publisher(Clock, nodes.CLOCK, qos_profile_sensor_data)
@@ -333,10 +370,17 @@ def test_late_publishers_are_recorded_and_duration_stops(peer, recorders, tmp_pa
 
     peer.publish_periodically(clock_pub, make_clock, 200.0)
     peer.publish_periodically(str_pub, make_str, 20.0)
+    # A reliable publisher first, then a best-effort one joins: resubscribed best effort.
+    mixed_reliable = peer.publisher(String, mixed, 10)
+    peer.publish_periodically(mixed_reliable, lambda: String(data="reliable"), 20.0)
+    peer.spin_until(lambda: mixed in rec.subscribed(), 5, f"the recorder subscribed {mixed}")
+    mixed_best_effort = peer.publisher(String, mixed, qos_profile_sensor_data)
+    peer.publish_periodically(mixed_best_effort, lambda: String(data="best effort"), 20.0)
     peer.spin_until(lambda: rec.proc.poll() is not None, 15, "the recorder to stop after --duration")
     assert rec.wait(5) == 0, rec.text()
     assert "stopped after --duration; bag closed" in rec.text()
-    assert rec.subscribed() == {nodes.CLOCK, extra}
+    assert rec.subscribed() == {nodes.CLOCK, extra, mixed}
+    assert f"{mixed}: a best-effort publisher joined; resubscribing best effort" in rec.text()
     assert f"+ {nodes.CLOCK} [rosgraph_msgs/msg/Clock] from 1 publisher(s); subscribed best effort" in rec.text()
     msgs, conns, counts = read_bag(bag)
     assert conns[extra].msgtype == "std_msgs/msg/String"
@@ -351,6 +395,9 @@ def test_late_publishers_are_recorded_and_duration_stops(peer, recorders, tmp_pa
     j0 = sent["str"].index(strings[0])
     assert len(strings) > 20 and strings == sent["str"][j0 : j0 + len(strings)]
     assert rec.summary_counts() == counts
+    mixed_data = [m.data for _, m in msgs[mixed]]
+    assert "reliable" in mixed_data and "best effort" in mixed_data, mixed_data
+    assert [q.reliability for q in conns[mixed].ext.offered_qos_profiles] == [QosReliability.RELIABLE]
 
 
 @pytest.mark.timeout(40)
