@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
+use closed_loop::bag::BagRecorder;
 use closed_loop::cases::Named;
 use closed_loop::csv::CsvWriter;
 use closed_loop::plots;
@@ -93,6 +94,10 @@ enum Command {
         /// Also write a tracking figure next to the CSV.
         #[arg(long)]
         plot: bool,
+        /// Also write the run as a rosbag2 MCAP bag into this (new) directory, with the
+        /// topics and rates of a live run (analyse it with `farc_bag`).
+        #[arg(long)]
+        bag: Option<PathBuf>,
     },
     /// Every measured case of the reproduction, as a Markdown report.
     Study {
@@ -123,10 +128,16 @@ fn run_case(
     scenario: &Scenario,
     spec: &ControllerSpec,
     csv: Option<&Path>,
+    bag: Option<&Path>,
     quiet: bool,
     label: &str,
 ) -> Result<(RunSummary, Vec<Row>, Metrics)> {
     let pb = progress(scenario.periods(), quiet, label);
+    let mut recorder = match bag {
+        Some(dir) => Some(BagRecorder::create(dir, scenario, spec.name())?),
+        None => None,
+    };
+    let mut bag_err = None;
     let mut writer = match csv {
         Some(path) => {
             if let Some(dir) = path.parent() {
@@ -146,6 +157,12 @@ fn run_case(
         {
             io_err.get_or_insert(e);
         }
+        if bag_err.is_none()
+            && let Some(b) = recorder.as_mut()
+            && let Err(e) = b.add(r)
+        {
+            bag_err = Some(e);
+        }
         acc.add(r);
         rows.push(r.clone());
         if rows.len() % 1000 == 0 {
@@ -158,6 +175,18 @@ fn run_case(
     }
     if let Some(w) = writer {
         w.finish()?;
+    }
+    if let Some(e) = bag_err {
+        return Err(e.into());
+    }
+    if let Some(b) = recorder {
+        let meta = b.finish()?;
+        eprintln!(
+            "wrote bag {} ({} messages on {} topics)",
+            bag.map(Path::display).expect("a recorder has a path"),
+            meta.message_count,
+            meta.topics.len()
+        );
     }
     Ok((summary, rows, acc.finish()))
 }
@@ -199,7 +228,7 @@ fn paper(out: &Path, quiet: bool) -> Result<()> {
             let sc = Scenario::paper(sched);
             let csv = out.join(format!("{}_{tag}.csv", named.slug()));
             let label = format!("{} — {}", named.label(), sched.name());
-            let (s, rows, m) = run_case(&sc, &named.spec(None), Some(&csv), quiet, &label)?;
+            let (s, rows, m) = run_case(&sc, &named.spec(None), Some(&csv), None, quiet, &label)?;
             print_row(&label, &s, &m);
             results.push((named, tag, rows));
         }
@@ -276,6 +305,7 @@ fn main() -> Result<()> {
             arm,
             csv,
             plot,
+            bag,
         } => {
             let schedule = match model {
                 Model::Ground => Schedule::Ground,
@@ -313,6 +343,7 @@ fn main() -> Result<()> {
                 &sc,
                 &controller.spec(torque_limit),
                 Some(&csv),
+                bag.as_deref(),
                 cli.quiet,
                 &label,
             )?;
