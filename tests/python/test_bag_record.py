@@ -278,7 +278,10 @@ def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, in
     assert p.value.string_value == "space"
     assert js[0][0] < t_switch < js[-1][0]
     odom = msgs[nodes.BASE_ODOMETRY]
-    assert odom and all(t > t_switch - 5_000_000 for t, _ in odom), "odometry before the switch"
+    # The plant switches its model in the set action and publishes the event after it, on
+    # another writer: on a loaded machine odometry may be received some ms before the event.
+    assert odom and all(t > t_switch - 200_000_000 for t, _ in odom), "odometry before the switch"
+    assert odom[0][0] < t_switch + 500_000_000, "no odometry soon after the switch"
     assert all(m.header.frame_id == "orbit" for _, m in odom)
     seen_ev = [e for e in peer_seen[PARAMETER_EVENTS] if e.node == "/plant_sim"]
     assert any((e.stamp.sec, e.stamp.nanosec) == (ev.stamp.sec, ev.stamp.nanosec) for e in seen_ev), "the bag's event is not the one rclpy saw"
