@@ -2,6 +2,7 @@
 //! `farc_controller` law at a fixed rate, with scenarios (ground, space, switch), initial
 //! error, measurement noise, transport delay, CSV output, figures and studies.
 
+pub mod analysis;
 pub mod bag;
 pub mod cases;
 pub mod csv;

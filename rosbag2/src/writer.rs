@@ -163,6 +163,17 @@ impl McapBagWriter {
         self.write_raw(topic.index, log_time_ns, &data)
     }
 
+    /// Writes an already serialized message (CDR with its encapsulation header) on
+    /// `topic`, as a recorder forwarding what it received does. The bytes are not checked.
+    pub fn write_serialized<T: Recorded>(
+        &mut self,
+        topic: TopicId<T>,
+        log_time_ns: u64,
+        data: &[u8],
+    ) -> Result<(), BagError> {
+        self.write_raw(topic.index, log_time_ns, data)
+    }
+
     fn write_raw(&mut self, index: usize, log_time_ns: u64, data: &[u8]) -> Result<(), BagError> {
         let t = &mut self.topics[index];
         let header = mcap::records::MessageHeader {

@@ -1,0 +1,763 @@
+//! Turning a rosbag2 bag of a run — live over DDS (`launch_scripts/record.py`) or offline
+//! (`farc_offline run --bag`) — into the paper's metrics and figures.
+//!
+//! What is read, by topic (names as in `msgs::topics`; the controller's namespace can be
+//! changed):
+//! * `<controller>/tracking_error` and `<controller>/reference` (required): joint errors
+//!   e = q_ref − q and the reference, paired by header stamp; q = q_ref − e is the state the
+//!   controller used. Task-space error = ‖FK(q_ref) − FK(q)‖ with the arm's link lengths.
+//! * `/effort_controller/commands` (required): the torques, for the peaks per phase and
+//!   the torque in each row (the newest command received at or before the row).
+//! * `/parameter_events`: the ground/space switch, the plant's `gravity_mode` change
+//!   (first the plant's node, `--plant`; no event = one phase, named from the plant's
+//!   `/diagnostics` `gravity_mode` when present).
+//! * `/plant_sim/base_odometry` (optional): base pose in orbit; `/diagnostics`
+//!   (optional): the controller's `farc_delta`, `farc_adaptive_max`.
+//! * every topic: count, rate, median interval and largest gap of the receive times.
+//!
+//! Time axis: receive time (the bag's log time) minus the receive time of the first
+//! command, in seconds. For an offline bag the receive time is the simulated time.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use msgs::topics::{
+    BaseOdometryTopic, DiagnosticsTopic, EffortCommandsTopic, PARAMETER_EVENTS, Topic,
+};
+use msgs::{
+    DiagnosticArray, Float64MultiArray, JointState, Odometry, ParameterEvent, RosMessage, from_cdr,
+};
+use plant_sim::{ArmParams, Mode};
+use rosbag2::{Bag, BagError};
+use serde::Serialize;
+
+use crate::metrics::{Metrics, MetricsAcc};
+use crate::runner::Row;
+
+/// What the analysis needs to know besides the bag.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// Controller node namespace + name, e.g. `/farc_controller`.
+    pub controller: String,
+    /// Plant node, e.g. `/plant_sim` (its `gravity_mode` events mark the phases).
+    pub plant: String,
+    /// Joint names in the order of the figures and tables; empty = as in the messages.
+    pub joints: Vec<String>,
+    /// Arm (for the link lengths of the forward kinematics).
+    pub arm: ArmParams,
+    /// Seconds at the start of each phase left out of its "settled" metrics.
+    pub skip_s: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            controller: "/farc_controller".into(),
+            plant: "/plant_sim".into(),
+            joints: Vec::new(),
+            arm: ArmParams::paper(),
+            skip_s: 2.0,
+        }
+    }
+}
+
+/// Why a bag cannot be analysed.
+#[derive(Debug, thiserror::Error)]
+pub enum AnalysisError {
+    /// The bag itself is unreadable.
+    #[error(transparent)]
+    Bag(#[from] BagError),
+    /// A required topic is absent or empty.
+    #[error("{bag}: no messages on {topic} ({what}); topics in the bag: {present}")]
+    MissingTopic {
+        /// The bag.
+        bag: String,
+        /// The topic.
+        topic: String,
+        /// What it is for.
+        what: &'static str,
+        /// The topics the bag has.
+        present: String,
+    },
+    /// A topic carries another type than the analysis decodes.
+    #[error("{bag}: topic {topic} has type {found}, expected {expected}")]
+    WrongType {
+        /// The bag.
+        bag: String,
+        /// The topic.
+        topic: String,
+        /// Its type in the bag.
+        found: String,
+        /// The type expected.
+        expected: &'static str,
+    },
+    /// A message does not decode as its type.
+    #[error("{bag}: message {index} on {topic} does not decode as {type_name}: {reason}")]
+    Decode {
+        /// The bag.
+        bag: String,
+        /// The topic.
+        topic: String,
+        /// Index of the message on its topic.
+        index: usize,
+        /// Its type.
+        type_name: String,
+        /// The decoder's words.
+        reason: String,
+    },
+    /// The joint names do not match.
+    #[error("{bag}: {reason}")]
+    Joints {
+        /// The bag.
+        bag: String,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+/// Receive-time statistics of one topic.
+#[derive(Debug, Clone, Serialize)]
+pub struct TopicStats {
+    /// Topic name.
+    pub topic: String,
+    /// Message type.
+    pub type_name: String,
+    /// Messages.
+    pub count: usize,
+    /// Mean rate over the topic's own span [Hz] (0 with fewer than 2 messages).
+    pub rate_hz: f64,
+    /// Median interval between receive times [s].
+    pub median_interval_s: f64,
+    /// Largest interval [s] and when it ended (analysis time [s]).
+    pub max_gap_s: f64,
+    /// End of the largest gap [s].
+    pub max_gap_at_s: f64,
+    /// Intervals longer than twice the median.
+    pub gaps_over_2x_median: usize,
+}
+
+/// Metrics of one phase.
+#[derive(Debug, Clone, Serialize)]
+pub struct PhaseMetrics {
+    /// `ground` or `space` (or `unknown`).
+    pub mode: String,
+    /// Phase start and end [s].
+    pub from_s: f64,
+    /// Phase end [s].
+    pub to_s: f64,
+    /// Over the whole phase.
+    pub all: MetricsSummary,
+    /// From `from_s + skip` to the end.
+    pub settled: MetricsSummary,
+    /// Peak |command| per joint over the phase, at the full command rate [N m].
+    pub tau_peak: Vec<f64>,
+}
+
+/// The error part of [`Metrics`], serializable.
+#[derive(Debug, Clone, Serialize)]
+pub struct MetricsSummary {
+    /// Rows in the window.
+    pub samples: usize,
+    /// RMS task-space error [m].
+    pub task_rms: f64,
+    /// Max task-space error [m].
+    pub task_max: f64,
+    /// RMS joint errors [rad].
+    pub joint_rms: Vec<f64>,
+    /// Max |joint error| [rad].
+    pub joint_max: Vec<f64>,
+}
+
+impl From<&Metrics> for MetricsSummary {
+    fn from(m: &Metrics) -> Self {
+        MetricsSummary {
+            samples: m.samples,
+            task_rms: m.task_rms,
+            task_max: m.task_max,
+            joint_rms: m.joint_rms.clone(),
+            joint_max: m.joint_max.clone(),
+        }
+    }
+}
+
+/// Everything the analysis found in one bag.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    /// The bag path.
+    pub bag: String,
+    /// `mcap` or `sqlite3`.
+    pub storage: String,
+    /// Joint names, in the order of the vectors.
+    pub joints: Vec<String>,
+    /// Analysis time of the first and last row [s].
+    pub span_s: (f64, f64),
+    /// Time of each ground/space switch and the mode switched to.
+    pub switches: Vec<(f64, String)>,
+    /// The phases.
+    pub phases: Vec<PhaseMetrics>,
+    /// Per topic, in name order.
+    pub topics: Vec<TopicStats>,
+    /// Tracking-error samples without a reference of the same stamp (skipped).
+    pub unpaired_errors: usize,
+    /// Seconds left out at the start of each phase in its settled metrics.
+    pub skip_s: f64,
+    /// The rows (one per tracking-error sample), for figures.
+    #[serde(skip)]
+    pub rows: Vec<Row>,
+}
+
+struct Timed<T> {
+    log_ns: u64,
+    msg: T,
+}
+
+fn expect_type<T: RosMessage>(bag: &Bag, topic: &str) -> Result<Option<usize>, AnalysisError> {
+    match bag.topic(topic) {
+        None => Ok(None),
+        Some((i, t)) if t.type_name == T::TYPE_NAME => Ok(Some(i)),
+        Some((_, t)) => Err(AnalysisError::WrongType {
+            bag: bag.path().display().to_string(),
+            topic: topic.into(),
+            found: t.type_name.clone(),
+            expected: T::TYPE_NAME,
+        }),
+    }
+}
+
+/// Decoded messages of the topics the analysis reads.
+#[derive(Default)]
+struct Decoded {
+    errors: Vec<Timed<JointState>>,
+    references: Vec<Timed<JointState>>,
+    commands: Vec<Timed<Float64MultiArray>>,
+    odometry: Vec<Timed<Odometry>>,
+    diagnostics: Vec<Timed<DiagnosticArray>>,
+    events: Vec<Timed<ParameterEvent>>,
+    log_times: BTreeMap<usize, Vec<u64>>,
+}
+
+fn decode_all(bag: &Bag, opts: &Options) -> Result<Decoded, AnalysisError> {
+    let name = |s: &str| format!("{}/{}", opts.controller.trim_end_matches('/'), s);
+    let (err_topic, ref_topic) = (name("tracking_error"), name("reference"));
+    let idx_err = expect_type::<JointState>(bag, &err_topic)?;
+    let idx_ref = expect_type::<JointState>(bag, &ref_topic)?;
+    let idx_cmd = expect_type::<Float64MultiArray>(bag, EffortCommandsTopic::NAME)?;
+    let idx_odom = expect_type::<Odometry>(bag, BaseOdometryTopic::NAME)?;
+    let idx_diag = expect_type::<DiagnosticArray>(bag, DiagnosticsTopic::NAME)?;
+    let idx_ev = expect_type::<ParameterEvent>(bag, PARAMETER_EVENTS)?;
+    let mut d = Decoded::default();
+    let mut failure: Option<AnalysisError> = None;
+    let mut counts: BTreeMap<usize, usize> = BTreeMap::new();
+    let bag_name = bag.path().display().to_string();
+    let result = bag.for_each_message(|m| {
+        d.log_times.entry(m.topic).or_default().push(m.log_time_ns);
+        let index = {
+            let c = counts.entry(m.topic).or_default();
+            *c += 1;
+            *c - 1
+        };
+        if failure.is_some() {
+            return;
+        }
+        fn get<T: RosMessage>(
+            m: &rosbag2::Message<'_>,
+            bag: &Bag,
+            bag_name: &str,
+            index: usize,
+        ) -> Result<Timed<T>, AnalysisError> {
+            from_cdr::<T>(m.data)
+                .map(|msg| Timed {
+                    log_ns: m.log_time_ns,
+                    msg,
+                })
+                .map_err(|e| AnalysisError::Decode {
+                    bag: bag_name.into(),
+                    topic: bag.topics()[m.topic].name.clone(),
+                    index,
+                    type_name: T::TYPE_NAME.into(),
+                    reason: e.to_string(),
+                })
+        }
+        let t = Some(m.topic);
+        let r = if t == idx_err {
+            get(&m, bag, &bag_name, index).map(|x| d.errors.push(x))
+        } else if t == idx_ref {
+            get(&m, bag, &bag_name, index).map(|x| d.references.push(x))
+        } else if t == idx_cmd {
+            get(&m, bag, &bag_name, index).map(|x| d.commands.push(x))
+        } else if t == idx_odom {
+            get(&m, bag, &bag_name, index).map(|x| d.odometry.push(x))
+        } else if t == idx_diag {
+            get(&m, bag, &bag_name, index).map(|x| d.diagnostics.push(x))
+        } else if t == idx_ev {
+            get(&m, bag, &bag_name, index).map(|x| d.events.push(x))
+        } else {
+            Ok(())
+        };
+        if let Err(e) = r {
+            failure = Some(e);
+        }
+    });
+    result?;
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    let present = || {
+        bag.topics()
+            .iter()
+            .map(|t| t.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    for (topic, empty, what) in [
+        (
+            err_topic.as_str(),
+            d.errors.is_empty(),
+            "the controller's tracking error",
+        ),
+        (
+            ref_topic.as_str(),
+            d.references.is_empty(),
+            "the controller's reference",
+        ),
+        (
+            EffortCommandsTopic::NAME,
+            d.commands.is_empty(),
+            "the torque commands",
+        ),
+    ] {
+        if empty {
+            return Err(AnalysisError::MissingTopic {
+                bag: bag_name.clone(),
+                topic: topic.into(),
+                what,
+                present: present(),
+            });
+        }
+    }
+    for v in d.log_times.values_mut() {
+        v.sort_unstable();
+    }
+    d.errors.sort_by_key(|x| x.log_ns);
+    d.commands.sort_by_key(|x| x.log_ns);
+    d.odometry.sort_by_key(|x| x.log_ns);
+    d.diagnostics.sort_by_key(|x| x.log_ns);
+    d.events.sort_by_key(|x| x.log_ns);
+    Ok(d)
+}
+
+/// Positions of `names` in `msg.name`, or why not.
+fn joint_order(msg: &JointState, names: &[String]) -> Result<Vec<usize>, String> {
+    names
+        .iter()
+        .map(|n| {
+            msg.name
+                .iter()
+                .position(|m| m == n)
+                .ok_or_else(|| format!("joint {n} is not in {:?}", msg.name))
+        })
+        .collect()
+}
+
+fn pick(values: &[f64], order: &[usize]) -> Option<Vec<f64>> {
+    order.iter().map(|&i| values.get(i).copied()).collect()
+}
+
+fn fk(arm: &ArmParams, q: &[f64]) -> [f64; 2] {
+    let (mut x, mut y, mut phi) = (0.0, 0.0, 0.0);
+    for (l, qi) in arm.links.iter().zip(q) {
+        phi += qi;
+        x += l.length() * phi.cos();
+        y += l.length() * phi.sin();
+    }
+    [x, y]
+}
+
+fn topic_stats(bag: &Bag, d: &Decoded, t0: u64) -> Vec<TopicStats> {
+    let mut out: Vec<TopicStats> = bag
+        .topics()
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            let times = d.log_times.get(&i).map(Vec::as_slice).unwrap_or(&[]);
+            let mut gaps: Vec<f64> = times
+                .windows(2)
+                .map(|w| (w[1] - w[0]) as f64 * 1e-9)
+                .collect();
+            let (mut max_gap, mut max_gap_at) = (0.0, 0.0);
+            for (k, g) in gaps.iter().enumerate() {
+                if *g > max_gap {
+                    max_gap = *g;
+                    max_gap_at = (times[k + 1] as f64 - t0 as f64) * 1e-9;
+                }
+            }
+            let span = match (times.first(), times.last()) {
+                (Some(a), Some(b)) if b > a => (b - a) as f64 * 1e-9,
+                _ => 0.0,
+            };
+            gaps.sort_by(f64::total_cmp);
+            let median = gaps.get(gaps.len() / 2).copied().unwrap_or(0.0);
+            TopicStats {
+                topic: t.name.clone(),
+                type_name: t.type_name.clone(),
+                count: times.len(),
+                rate_hz: if span > 0.0 {
+                    (times.len() - 1) as f64 / span
+                } else {
+                    0.0
+                },
+                median_interval_s: median,
+                max_gap_s: max_gap,
+                max_gap_at_s: max_gap_at,
+                gaps_over_2x_median: gaps.iter().filter(|g| **g > 2.0 * median).count(),
+            }
+        })
+        .collect();
+    out.sort_by(|a, b| a.topic.cmp(&b.topic));
+    out
+}
+
+/// Newest element of `v` (sorted by log time) received at or before `log_ns`.
+fn latest<T>(v: &[Timed<T>], log_ns: u64) -> Option<&T> {
+    let k = v.partition_point(|x| x.log_ns <= log_ns);
+    k.checked_sub(1).map(|k| &v[k].msg)
+}
+
+fn mode_of(s: &str) -> Option<Mode> {
+    match s {
+        "ground" => Some(Mode::Ground),
+        "space" => Some(Mode::Space),
+        _ => None,
+    }
+}
+
+/// Analyses the bag at `path`.
+pub fn analyse(path: &Path, opts: &Options) -> Result<Report, AnalysisError> {
+    let bag = Bag::open(path)?;
+    let bag_name = bag.path().display().to_string();
+    let d = decode_all(&bag, opts)?;
+
+    // Joint order: given, else the tracking error's own.
+    let first = &d.errors[0].msg;
+    let joints = if opts.joints.is_empty() {
+        first.name.clone()
+    } else {
+        opts.joints.clone()
+    };
+    let n = joints.len();
+    if n == 0 || n != opts.arm.n() {
+        return Err(AnalysisError::Joints {
+            bag: bag_name,
+            reason: format!(
+                "{n} joints {joints:?} in the tracking error, but the arm has {} links (give --joints or --arm)",
+                opts.arm.n()
+            ),
+        });
+    }
+
+    let t0 = d.commands[0].log_ns.min(d.errors[0].log_ns);
+    let rel = |ns: u64| (ns as f64 - t0 as f64) * 1e-9;
+
+    // Phase boundaries from the plant's gravity_mode events.
+    let plant = opts.plant.trim_end_matches('/');
+    let mut switches: Vec<(f64, Mode)> = Vec::new();
+    for ev in &d.events {
+        if ev.msg.node != plant {
+            continue;
+        }
+        let changed = ev
+            .msg
+            .changed_parameters
+            .iter()
+            .chain(&ev.msg.new_parameters)
+            .find(|p| p.name == "gravity_mode");
+        if let Some(m) = changed.and_then(|p| p.value.as_str()).and_then(mode_of) {
+            switches.push((rel(ev.log_ns), m));
+        }
+    }
+    // The mode before the first switch: the plant's diagnostics before it, else the
+    // opposite of the first switch, else ground.
+    let diag_mode_at = |log_ns: u64| -> Option<Mode> {
+        d.diagnostics
+            .iter()
+            .take_while(|x| x.log_ns <= log_ns)
+            .flat_map(|x| x.msg.status.iter())
+            .flat_map(|s| s.values.iter())
+            .filter(|kv| kv.key == "gravity_mode")
+            .filter_map(|kv| mode_of(&kv.value))
+            .last()
+    };
+    let first_switch_ns = switches
+        .first()
+        .map(|(t, _)| t0 + (t * 1e9).max(0.0) as u64)
+        .unwrap_or(u64::MAX);
+    let initial = diag_mode_at(first_switch_ns.saturating_sub(1))
+        .or_else(|| {
+            switches.first().map(|(_, m)| match m {
+                Mode::Ground => Mode::Space,
+                Mode::Space => Mode::Ground,
+            })
+        })
+        .unwrap_or(Mode::Ground);
+    let mode_at = |t: f64| {
+        switches
+            .iter()
+            .take_while(|(ts, _)| *ts <= t)
+            .last()
+            .map_or(initial, |(_, m)| *m)
+    };
+
+    // Rows: one per tracking-error sample with a reference of the same stamp.
+    let mut refs: BTreeMap<i64, &JointState> = BTreeMap::new();
+    for r in &d.references {
+        refs.insert(r.msg.header.stamp.to_nanos(), &r.msg);
+    }
+    let mut rows = Vec::with_capacity(d.errors.len());
+    let mut unpaired = 0;
+    let mut order_err: Option<(Vec<String>, Vec<usize>)> = None;
+    let mut order_ref: Option<(Vec<String>, Vec<usize>)> = None;
+    let mut cmd_len_bad = 0usize;
+    for e in &d.errors {
+        let Some(r) = refs.get(&e.msg.header.stamp.to_nanos()) else {
+            unpaired += 1;
+            continue;
+        };
+        let oe = match &order_err {
+            Some((names, o)) if *names == e.msg.name => o.clone(),
+            _ => {
+                let o = joint_order(&e.msg, &joints).map_err(|reason| AnalysisError::Joints {
+                    bag: bag_name.clone(),
+                    reason: format!("tracking error: {reason}"),
+                })?;
+                order_err = Some((e.msg.name.clone(), o.clone()));
+                o
+            }
+        };
+        let or = match &order_ref {
+            Some((names, o)) if *names == r.name => o.clone(),
+            _ => {
+                let o = joint_order(r, &joints).map_err(|reason| AnalysisError::Joints {
+                    bag: bag_name.clone(),
+                    reason: format!("reference: {reason}"),
+                })?;
+                order_ref = Some((r.name.clone(), o.clone()));
+                o
+            }
+        };
+        let (Some(err_q), Some(err_qd), Some(q_ref), Some(qd_ref)) = (
+            pick(&e.msg.position, &oe),
+            pick(&e.msg.velocity, &oe),
+            pick(&r.position, &or),
+            pick(&r.velocity, &or),
+        ) else {
+            unpaired += 1;
+            continue;
+        };
+        let q: Vec<f64> = q_ref.iter().zip(&err_q).map(|(a, b)| a - b).collect();
+        let qd: Vec<f64> = qd_ref.iter().zip(&err_qd).map(|(a, b)| a - b).collect();
+        let tau = match latest(&d.commands, e.log_ns) {
+            Some(c) if c.data.len() == n => c.data.clone(),
+            Some(_) => {
+                cmd_len_bad += 1;
+                vec![0.0; n]
+            }
+            None => vec![0.0; n],
+        };
+        let base = latest(&d.odometry, e.log_ns).map_or([0.0; 3], |o| {
+            let p = &o.pose.pose;
+            let th = 2.0 * p.orientation.z.atan2(p.orientation.w);
+            [p.position.x, p.position.y, th]
+        });
+        let farc = |key: &str| {
+            latest(&d.diagnostics, e.log_ns)
+                .into_iter()
+                .flat_map(|x| x.status.iter())
+                .flat_map(|s| s.values.iter())
+                .find(|kv| kv.key == key)
+                .and_then(|kv| kv.value.parse::<f64>().ok())
+                .unwrap_or(0.0)
+        };
+        let t = rel(e.log_ns);
+        rows.push(Row {
+            t,
+            ee: fk(&opts.arm, &q),
+            ee_ref: fk(&opts.arm, &q_ref),
+            q,
+            qd,
+            q_ref,
+            qd_ref,
+            tau,
+            base,
+            mode: mode_at(t),
+            delta: farc("farc_delta"),
+            s: 0.0,
+            adaptive_max: farc("farc_adaptive_max"),
+        });
+    }
+    if rows.is_empty() {
+        return Err(AnalysisError::Joints {
+            bag: bag_name,
+            reason: "no tracking-error sample has a reference with the same stamp".into(),
+        });
+    }
+    if cmd_len_bad > 0 {
+        log_warn(&format!(
+            "{cmd_len_bad} rows used a command of the wrong length (torque taken as 0)"
+        ));
+    }
+
+    let end = rows.last().map_or(0.0, |r| r.t) + 1e-6;
+    let start = rows[0].t;
+    let mut bounds = vec![(start, initial)];
+    for &(t, m) in &switches {
+        if t > start && t < end && bounds.last().is_some_and(|(_, lm)| *lm != m) {
+            bounds.push((t, m));
+        }
+    }
+    let mut phases = Vec::new();
+    for (k, &(from, mode)) in bounds.iter().enumerate() {
+        let to = bounds.get(k + 1).map_or(end, |b| b.0);
+        let window = |a: f64| {
+            let mut acc = MetricsAcc::new(n, a, to);
+            rows.iter().for_each(|r| acc.add(r));
+            acc.finish()
+        };
+        let mut tau_peak = vec![0.0f64; n];
+        for c in &d.commands {
+            let t = rel(c.log_ns);
+            if t >= from && t < to && c.msg.data.len() == n {
+                for (p, v) in tau_peak.iter_mut().zip(&c.msg.data) {
+                    *p = p.max(v.abs());
+                }
+            }
+        }
+        phases.push(PhaseMetrics {
+            mode: mode.as_str().into(),
+            from_s: from,
+            to_s: to,
+            all: (&window(from)).into(),
+            settled: (&window(from + opts.skip_s)).into(),
+            tau_peak,
+        });
+    }
+
+    Ok(Report {
+        bag: bag_name,
+        storage: bag.storage().identifier().into(),
+        joints,
+        span_s: (start, end),
+        switches: switches
+            .iter()
+            .map(|(t, m)| (*t, m.as_str().to_string()))
+            .collect(),
+        phases,
+        topics: topic_stats(&bag, &d, t0),
+        unpaired_errors: unpaired,
+        skip_s: opts.skip_s,
+        rows,
+    })
+}
+
+fn log_warn(s: &str) {
+    eprintln!("warning: {s}");
+}
+
+impl Report {
+    /// The report as Markdown tables.
+    pub fn markdown(&self) -> String {
+        use std::fmt::Write;
+        let mut o = String::new();
+        let _ = writeln!(o, "## {} ({})\n", self.bag, self.storage);
+        if self.switches.is_empty() {
+            let _ = writeln!(o, "No ground/space switch in the bag.\n");
+        }
+        for (t, m) in &self.switches {
+            let _ = writeln!(o, "Switch to {m} at t = {t:.3} s.\n");
+        }
+        let j = &self.joints;
+        let _ = writeln!(
+            o,
+            "| phase | window (s) | rows | task RMS (mm) | task max (mm) | {} | {} | {} |",
+            j.iter()
+                .map(|n| format!("{n} RMS (mrad)"))
+                .collect::<Vec<_>>()
+                .join(" | "),
+            j.iter()
+                .map(|n| format!("{n} max (mrad)"))
+                .collect::<Vec<_>>()
+                .join(" | "),
+            j.iter()
+                .map(|n| format!("{n} peak τ (N·m)"))
+                .collect::<Vec<_>>()
+                .join(" | "),
+        );
+        let _ = writeln!(o, "|{}", "---|".repeat(5 + 3 * j.len()));
+        for p in &self.phases {
+            for (label, m, from) in [
+                ("all", &p.all, p.from_s),
+                ("settled", &p.settled, p.from_s + self.skip_s),
+            ] {
+                let _ = writeln!(
+                    o,
+                    "| {} ({label}) | [{:.2}, {:.2}) | {} | {:.4} | {:.4} | {} | {} | {} |",
+                    p.mode,
+                    from,
+                    p.to_s,
+                    m.samples,
+                    m.task_rms * 1e3,
+                    m.task_max * 1e3,
+                    m.joint_rms
+                        .iter()
+                        .map(|v| format!("{:.4}", v * 1e3))
+                        .collect::<Vec<_>>()
+                        .join(" | "),
+                    m.joint_max
+                        .iter()
+                        .map(|v| format!("{:.4}", v * 1e3))
+                        .collect::<Vec<_>>()
+                        .join(" | "),
+                    p.tau_peak
+                        .iter()
+                        .map(|v| format!("{v:.1}"))
+                        .collect::<Vec<_>>()
+                        .join(" | "),
+                );
+            }
+        }
+        let _ = writeln!(
+            o,
+            "\n| topic | type | messages | rate (Hz) | median interval (ms) | max gap (ms) at t (s) | gaps > 2× median |"
+        );
+        let _ = writeln!(o, "|---|---|---|---|---|---|---|");
+        for t in &self.topics {
+            let _ = writeln!(
+                o,
+                "| {} | {} | {} | {:.1} | {:.3} | {:.3} at {:.3} | {} |",
+                t.topic,
+                t.type_name,
+                t.count,
+                t.rate_hz,
+                t.median_interval_s * 1e3,
+                t.max_gap_s * 1e3,
+                t.max_gap_at_s,
+                t.gaps_over_2x_median
+            );
+        }
+        if self.unpaired_errors > 0 {
+            let _ = writeln!(
+                o,
+                "\n{} tracking-error samples had no reference of the same stamp (skipped).",
+                self.unpaired_errors
+            );
+        }
+        o
+    }
+
+    /// Rows of the phase `k`.
+    pub fn phase_rows(&self, k: usize) -> &[Row] {
+        let p = &self.phases[k];
+        let a = self.rows.partition_point(|r| r.t < p.from_s - 1e-9);
+        let b = self.rows.partition_point(|r| r.t < p.to_s - 1e-9);
+        &self.rows[a..b]
+    }
+}
