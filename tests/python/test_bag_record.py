@@ -228,10 +228,11 @@ def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, in
     commands = [tuple(m.data) for _, m in msgs[nodes.COMMANDS]]
     assert all(len(c) == 2 and all(math.isfinite(v) for v in c) for c in commands)
     cmd_set = set(commands)
-    # Commands have no stamp: take rclpy's received well inside the bag's receive-time span.
-    t_lo = msgs[nodes.COMMANDS][0][0] / 1e9 + 0.05
-    t_hi = msgs[nodes.COMMANDS][-1][0] / 1e9 - 0.05
-    seen_cmds = [tuple(m.data) for t, m in zip(peer_seen["wall_times"][nodes.COMMANDS], peer_seen[nodes.COMMANDS]) if t_lo <= t <= t_hi]
+    # Commands have no stamp: take those rclpy received (middleware reception time, the clock
+    # of the bag's log times) well inside the bag's span.
+    t_lo = msgs[nodes.COMMANDS][0][0] + 20_000_000
+    t_hi = msgs[nodes.COMMANDS][-1][0] - 20_000_000
+    seen_cmds = [tuple(m.data) for t, m in peer_seen["commands_received"] if t_lo <= t <= t_hi]
     inside = sum(1 for c in seen_cmds if c in cmd_set)
     assert seen_cmds and len(seen_cmds) - inside <= missed[nodes.COMMANDS], (storage, inside, len(seen_cmds), missed)
     # The plant's applied effort is the controller's torque (a recorded command).
@@ -303,6 +304,10 @@ def test_live_run_recorded_in_mcap_and_sqlite3(launch, peer, recorders, tmp_path
         nodes.DIAGNOSTICS: peer.record(DiagnosticArray, nodes.DIAGNOSTICS, RELIABLE_1000),
         PARAMETER_EVENTS: peer.record(ParameterEvent, PARAMETER_EVENTS, RELIABLE_1000),
     }
+    commands_received = []  # (reception time ns, msg): the callback may run long after it
+    peer.node.create_subscription(
+        Float64MultiArray, nodes.COMMANDS, lambda m, info: commands_received.append((info["received_timestamp"], m)), RELIABLE_1000
+    )
     hashes = rclpy_type_hashes(peer)
     launch.plant()
     launch.controller(nodes.LIMITED)
@@ -323,9 +328,8 @@ def test_live_run_recorded_in_mcap_and_sqlite3(launch, peer, recorders, tmp_path
     t_end = time.time_ns()
     assert "stopped on SIGINT; bag closed" in recs["mcap"].text()
     assert "stopped on SIGTERM; bag closed" in recs["sqlite3"].text()
-    offset = time.time() - time.monotonic()  # rclpy's receive times (monotonic) as wall time
     peer_msgs = {t: list(r.msgs) for t, r in seen.items()}
-    peer_msgs["wall_times"] = {t: [x + offset for x in r.times] for t, r in seen.items()}
+    peer_msgs["commands_received"] = list(commands_received)
     report = []
     for storage, bag in bags.items():
         r = recs[storage]
