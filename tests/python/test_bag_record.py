@@ -200,8 +200,10 @@ def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, in
     # the rclpy comparison below finds what it received in the bag).
     assert 500 < rate < 1100, f"{storage}: joint states at {rate:.0f} Hz (plant: 1000 Hz)"
     n_js = len(js)
-    # Both at 1 kHz, each on its own clock: a loaded machine makes either skip periods.
-    assert 0.75 * n_js < len(msgs[nodes.COMMANDS]) < 1.33 * n_js, (len(msgs[nodes.COMMANDS]), n_js)
+    # Both at 1 kHz, each on its own clock: an overloaded machine makes either skip periods
+    # (seen: 2425 commands for 3856 states with 4 busy loops on 2 cores). What the recorder
+    # received is checked exactly below (rclpy's samples, missed counts).
+    assert 0.5 * n_js < len(msgs[nodes.COMMANDS]) < 2.0 * n_js, (len(msgs[nodes.COMMANDS]), n_js)
     n_cmd = len(msgs[nodes.COMMANDS])
     # Every 10 periods: the reference and error of the controller's, the end effector of the plant's.
     for topic, n in ((nodes.REFERENCE, n_cmd), (nodes.TRACKING_ERROR, n_cmd), (nodes.END_EFFECTOR, n_js)):
@@ -485,7 +487,7 @@ def test_demo_driver_records_its_run(launch, tmp_path):
     assert "stopped on SIGINT; bag closed" in proc.stdout
     msgs, conns, counts = read_bag(bag)
     assert sorted(conns) == sorted(LIVE_TOPICS)
-    assert counts[nodes.JOINT_STATES] > 2000, counts  # >= 3 s at 1 kHz
+    assert counts[nodes.JOINT_STATES] > 1000, counts  # 3 s at 1 kHz (fewer on an overloaded machine)
     (ev,) = [m for _, m in msgs[PARAMETER_EVENTS] if m.node == "/plant_sim"]
     assert [(p.name, p.value.string_value) for p in ev.changed_parameters] == [("gravity_mode", "space")]
     assert counts[nodes.BASE_ODOMETRY] > 50, counts
