@@ -5,6 +5,11 @@
 //! The wait is sleep-then-spin: `std::thread::sleep` (nanosleep, typically 50–100 µs late on
 //! a loaded Linux machine) until `spin_margin` before the deadline, then a busy wait with
 //! `std::hint::spin_loop` for the rest. `spin_margin = 0` sleeps only.
+//!
+//! Besides the windowed mean/std/max of [`LoopStats`], the timer keeps cumulative
+//! fixed-size [`Histogram`]s of the period error, the execution time and the wake-up latency
+//! since start ([`LoopHistograms`]): percentiles (median, p99, p99.9) of a whole run without
+//! storing samples and without allocating in the loop.
 
 use std::time::{Duration, Instant};
 
@@ -18,6 +23,8 @@ pub struct LoopTimer {
     /// Periods skipped because an iteration ended after the next deadline.
     pub overruns: u64,
     pub stats: LoopStats,
+    /// Cumulative distributions since start (not reset with `stats`).
+    pub hist: LoopHistograms,
 }
 
 /// What one wait returned.
@@ -42,6 +49,7 @@ impl LoopTimer {
             last_wake: None,
             overruns: 0,
             stats: LoopStats::new(period),
+            hist: LoopHistograms::new(period),
         }
     }
 
@@ -57,6 +65,7 @@ impl LoopTimer {
         self.next = Instant::now() + period;
         self.last_wake = None;
         self.stats = LoopStats::new(period);
+        self.hist = LoopHistograms::new(period);
     }
 
     /// Wait for the next deadline. If the previous iteration ran past one or more deadlines,
@@ -93,9 +102,11 @@ impl LoopTimer {
         let woke = Instant::now();
         if let Some(prev) = self.last_wake {
             self.stats.add_period(woke - prev);
+            self.hist.add_period(woke - prev);
         }
-        self.stats
-            .add_wake_latency(woke.saturating_duration_since(deadline));
+        let late = woke.saturating_duration_since(deadline);
+        self.stats.add_wake_latency(late);
+        self.hist.wake.add(late.as_nanos() as i64);
         self.last_wake = Some(woke);
         self.next = deadline + self.period;
         Some(Tick {
@@ -107,7 +118,207 @@ impl LoopTimer {
 
     /// Record the execution time of the iteration that started at `tick`.
     pub fn end_iteration(&mut self, tick: &Tick) {
-        self.stats.add_exec(tick.woke.elapsed());
+        let exec = tick.woke.elapsed();
+        self.stats.add_exec(exec);
+        self.hist.exec.add(exec.as_nanos() as i64);
+    }
+}
+
+/// A histogram of values in ns with uniform bins over `[lo, hi)`, plus counts below and
+/// above, the exact minimum and maximum, sum and sum of squares. The bins are allocated once
+/// by [`Histogram::new`]; [`Histogram::add`] never allocates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Histogram {
+    lo_ns: i64,
+    bin_ns: i64,
+    counts: Box<[u32]>,
+    below: u64,
+    above: u64,
+    count: u64,
+    min_ns: i64,
+    max_ns: i64,
+    sum: f64,
+    sum_sq: f64,
+}
+
+impl Histogram {
+    /// Bins of `bin_ns` from `lo_ns` to at least `hi_ns`.
+    pub fn new(lo_ns: i64, hi_ns: i64, bin_ns: i64) -> Self {
+        assert!(bin_ns > 0 && hi_ns > lo_ns, "bad histogram range");
+        let bins = (hi_ns - lo_ns).div_euclid(bin_ns) as usize + 1;
+        Histogram {
+            lo_ns,
+            bin_ns,
+            counts: vec![0; bins].into_boxed_slice(),
+            below: 0,
+            above: 0,
+            count: 0,
+            min_ns: i64::MAX,
+            max_ns: i64::MIN,
+            sum: 0.0,
+            sum_sq: 0.0,
+        }
+    }
+
+    pub fn add(&mut self, x_ns: i64) {
+        self.count += 1;
+        self.min_ns = self.min_ns.min(x_ns);
+        self.max_ns = self.max_ns.max(x_ns);
+        let x = x_ns as f64;
+        self.sum += x;
+        self.sum_sq += x * x;
+        if x_ns < self.lo_ns {
+            self.below += 1;
+            return;
+        }
+        let i = ((x_ns - self.lo_ns) / self.bin_ns) as usize;
+        match self.counts.get_mut(i) {
+            Some(c) => *c = c.saturating_add(1),
+            None => self.above += 1,
+        }
+    }
+
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+
+    /// Exact minimum and maximum [ns] (None when empty).
+    pub fn min_max(&self) -> Option<(i64, i64)> {
+        (self.count > 0).then_some((self.min_ns, self.max_ns))
+    }
+
+    /// Mean and standard deviation [ns] (NaN when empty).
+    pub fn mean_std(&self) -> (f64, f64) {
+        mean_std(self.sum, self.sum_sq, self.count)
+    }
+
+    /// The `p`-quantile (0..=1) [ns], to one bin: the upper edge of the bin holding the
+    /// sample of rank ceil(p n), clamped to the exact min and max; values outside the bins
+    /// give the exact min or max. None when empty.
+    pub fn quantile(&self, p: f64) -> Option<i64> {
+        if self.count == 0 {
+            return None;
+        }
+        let rank = ((p.clamp(0.0, 1.0) * self.count as f64).ceil() as u64).max(1);
+        if rank <= self.below {
+            return Some(self.min_ns);
+        }
+        let mut seen = self.below;
+        for (i, &c) in self.counts.iter().enumerate() {
+            seen += u64::from(c);
+            if seen >= rank {
+                let upper = self.lo_ns + (i as i64 + 1) * self.bin_ns;
+                return Some(upper.clamp(self.min_ns, self.max_ns));
+            }
+        }
+        Some(self.max_ns)
+    }
+
+    /// Count, mean, std, min, median, p99, p99.9 and max in one pass over the bins (the
+    /// quantiles as [`Histogram::quantile`] gives them). All zeros when empty.
+    pub fn summary(&self) -> Summary {
+        let Some((min, max)) = self.min_max() else {
+            return Summary::default();
+        };
+        let (mean, std) = self.mean_std();
+        let ps = [0.5, 0.99, 0.999];
+        let mut q = [max; 3];
+        let mut k = 0;
+        let rank = |p: f64| ((p * self.count as f64).ceil() as u64).max(1);
+        while k < 3 && rank(ps[k]) <= self.below {
+            q[k] = min;
+            k += 1;
+        }
+        let mut seen = self.below;
+        for (i, &c) in self.counts.iter().enumerate() {
+            if k == 3 {
+                break;
+            }
+            seen += u64::from(c);
+            while k < 3 && seen >= rank(ps[k]) {
+                q[k] = (self.lo_ns + (i as i64 + 1) * self.bin_ns).clamp(min, max);
+                k += 1;
+            }
+        }
+        Summary {
+            count: self.count,
+            mean_ns: mean,
+            std_ns: std,
+            min_ns: min,
+            p50_ns: q[0],
+            p99_ns: q[1],
+            p999_ns: q[2],
+            max_ns: max,
+        }
+    }
+
+    /// How many values were outside `[lo_ns, hi_ns)`, to one bin (a bin counts as inside
+    /// when its lower edge is).
+    pub fn count_outside(&self, lo_ns: i64, hi_ns: i64) -> u64 {
+        let mut outside = self.below + self.above;
+        for (i, &c) in self.counts.iter().enumerate() {
+            let edge = self.lo_ns + i as i64 * self.bin_ns;
+            if edge < lo_ns || edge >= hi_ns {
+                outside += u64::from(c);
+            }
+        }
+        outside
+    }
+
+    /// How many values were above `x_ns`, to one bin (bins whose lower edge is >= x).
+    pub fn count_above(&self, x_ns: i64) -> u64 {
+        self.count_outside(i64::MIN, x_ns) - self.below
+    }
+}
+
+/// What [`Histogram::summary`] returns [ns].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Summary {
+    pub count: u64,
+    pub mean_ns: f64,
+    pub std_ns: f64,
+    pub min_ns: i64,
+    pub p50_ns: i64,
+    pub p99_ns: i64,
+    pub p999_ns: i64,
+    pub max_ns: i64,
+}
+
+/// Cumulative distributions of one loop since start: period error (actual - nominal),
+/// execution time and wake-up latency after the deadline, all in ns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoopHistograms {
+    pub nominal: Duration,
+    /// Actual period minus nominal: bins of 1 µs (or nominal / 1000 if longer) from
+    /// -nominal to 4 nominal periods (at least 2 ms); beyond, exact max and count only.
+    pub period_err: Histogram,
+    /// Execution time: 100 ns bins up to 2 ms.
+    pub exec: Histogram,
+    /// Wake-up latency: 100 ns bins up to 2 ms.
+    pub wake: Histogram,
+}
+
+impl LoopHistograms {
+    pub fn new(nominal: Duration) -> Self {
+        let p = nominal.as_nanos() as i64;
+        LoopHistograms {
+            nominal,
+            period_err: Histogram::new(-p, (4 * p).max(2_000_000), (p / 1000).max(1_000)),
+            exec: Histogram::new(0, 2_000_000, 100),
+            wake: Histogram::new(0, 2_000_000, 100),
+        }
+    }
+
+    pub fn add_period(&mut self, actual: Duration) {
+        self.period_err
+            .add(actual.as_nanos() as i64 - self.nominal.as_nanos() as i64);
+    }
+
+    /// Periods outside ros2_control's accepted band [0.65, 1.6) x nominal.
+    pub fn periods_outside_band(&self) -> u64 {
+        let p = self.nominal.as_nanos() as i64;
+        self.period_err
+            .count_outside(-(p * 35) / 100, (p * 60) / 100)
     }
 }
 
@@ -246,6 +457,44 @@ mod tests {
     fn stop_interrupts_the_wait() {
         let mut t = LoopTimer::new(Duration::from_secs(3600), Duration::ZERO);
         assert!(t.wait(|| true).is_none());
+    }
+
+    #[test]
+    fn histogram_quantiles_to_one_bin() {
+        let mut h = Histogram::new(-1_000, 10_000, 100);
+        for x in 0..1000 {
+            h.add(x * 10); // 0, 10, ..., 9990 ns
+        }
+        assert_eq!(h.count(), 1000);
+        assert_eq!(h.min_max(), Some((0, 9990)));
+        // Median: rank 500 is 4990 ns, in the bin [4900, 5000).
+        assert_eq!(h.quantile(0.5), Some(5000));
+        assert_eq!(h.quantile(0.99), Some(9900));
+        assert_eq!(h.quantile(1.0), Some(9990));
+        h.add(-5_000);
+        h.add(50_000);
+        assert_eq!(h.quantile(0.0), Some(-5_000));
+        assert_eq!(h.quantile(1.0), Some(50_000));
+        assert_eq!(h.count_outside(0, 10_000), 2);
+        assert_eq!(h.count_above(9_000), 100 + 1);
+        let sm = h.summary();
+        assert_eq!((sm.count, sm.min_ns, sm.max_ns), (1002, -5_000, 50_000));
+        for (p, v) in [(0.5, sm.p50_ns), (0.99, sm.p99_ns), (0.999, sm.p999_ns)] {
+            assert_eq!(h.quantile(p), Some(v), "p = {p}");
+        }
+        let (m, _) = h.mean_std();
+        assert!((m - (4995.0 * 1000.0 + 45_000.0) / 1002.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn band_of_accepted_periods() {
+        let mut h = LoopHistograms::new(Duration::from_millis(1));
+        h.add_period(Duration::from_micros(1000));
+        h.add_period(Duration::from_micros(660)); // inside
+        h.add_period(Duration::from_micros(640)); // below 0.65
+        h.add_period(Duration::from_micros(1599)); // inside
+        h.add_period(Duration::from_micros(1600)); // 1.6 is outside
+        assert_eq!(h.periods_outside_band(), 2);
     }
 
     #[test]

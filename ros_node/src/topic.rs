@@ -38,6 +38,20 @@ pub fn publisher<T: Topic>(
 where
     T::Msg: ros2_client::Message + serde::Serialize,
 {
+    publisher_as::<T, T::Msg>(node, name, never_block)
+}
+
+/// A publisher on `T`'s topic (type name, writer QoS) of another Rust type `M` that
+/// serializes to the same CDR bytes as `T::Msg`: e.g. a fixed-size form of a message that
+/// is built without allocating. The caller proves the bytes equal (a CDR test).
+pub fn publisher_as<T: Topic, M: serde::Serialize>(
+    node: &mut Node,
+    name: &str,
+    never_block: bool,
+) -> Result<Publisher<M>, TopicError>
+where
+    T::Msg: ros2_client::Message + serde::Serialize,
+{
     let n = Name::parse(name).map_err(|e| TopicError::Name {
         name: name.to_string(),
         reason: format!("{e:?}"),
@@ -51,8 +65,7 @@ where
     let topic = node
         .create_topic(&n, msgs::ros2::message_type_name::<T::Msg>(), &q)
         .map_err(create)?;
-    node.create_publisher::<T::Msg>(&topic, Some(q))
-        .map_err(create)
+    node.create_publisher::<M>(&topic, Some(q)).map_err(create)
 }
 
 /// A subscription to `T` on `name` with QoS `q` (normally `T::READER_QOS`).

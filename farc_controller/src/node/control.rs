@@ -1,24 +1,30 @@
 //! The control loop thread and the subscription tasks that feed it.
+//!
+//! One iteration of the real-time loop allocates nothing on the heap on our side (test:
+//! `alloc_test.rs`): the state comes through a triple buffer, the law and the reference are
+//! allocation-free, the outgoing messages are the fixed-size forms of `wire.rs`, and the
+//! once-a-period diagnostics are a plain snapshot handed to a diagnostics thread, which
+//! formats and publishes them. What the DDS write itself allocates inside RustDDS is
+//! measured there too (BENCHMARKS.md, "Allocations").
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, sync_channel};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync_channel};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::Result;
 use farc_controller::{FarcLaw, PdController, RefSample, Trajectory, TrajectoryConfig};
 use futures::StreamExt;
-use msgs::{
-    Clock, DiagnosticArray, DiagnosticStatus, Float64MultiArray, Header, JointState, KeyValue, Time,
-};
+use msgs::{Clock, DiagnosticArray, DiagnosticStatus, Header, JointState, KeyValue, Time};
 use ros_node::joints::{JointStateMapper, MappedState, Throttle};
 use ros_node::params::{Changes, ParameterStore};
-use ros_node::timing::{LoopStats, LoopTimer};
+use ros_node::timing::{LoopHistograms, LoopStats, LoopTimer, Summary, Tick};
 use ros2_client::{Publisher, Subscription};
 use tokio::sync::mpsc::UnboundedReceiver;
 use triple_buffer::{Input, Output, triple_buffer};
 
 use crate::config::{Config, ControllerKind, GravityMode, Trigger};
+use crate::wire::{CommandMsg, FixedSeq, MonitorMsg, Names};
 
 /// Most joints a node handles (fixed-size state buffers, no allocation per sample).
 pub const MAX_JOINTS: usize = 16;
@@ -29,28 +35,36 @@ pub struct Subs {
     pub clock_sub: Option<Subscription<Clock>>,
 }
 
-/// The publishers; they move into the control thread.
+/// The publishers: the first three move into the control thread, the diagnostics publisher
+/// into the diagnostics thread.
 pub struct Io {
-    pub command_pub: Publisher<Float64MultiArray>,
-    pub reference_pub: Publisher<JointState>,
-    pub error_pub: Publisher<JointState>,
+    pub command_pub: Publisher<CommandMsg>,
+    pub reference_pub: Publisher<MonitorMsg>,
+    pub error_pub: Publisher<MonitorMsg>,
     pub diagnostics_pub: Publisher<DiagnosticArray>,
+}
+
+/// The control thread's publishers.
+pub struct LoopIo {
+    pub command_pub: Publisher<CommandMsg>,
+    pub reference_pub: Publisher<MonitorMsg>,
+    pub error_pub: Publisher<MonitorMsg>,
 }
 
 /// The latest accepted joint state, as the subscriber hands it to the loop.
 #[derive(Clone, Debug)]
-struct StateSample {
+pub struct StateSample {
     /// 0 = none yet; increments with every accepted message.
-    seq: u64,
-    received: Option<Instant>,
-    stamp_ns: i64,
-    q: [f64; MAX_JOINTS],
-    qd: [f64; MAX_JOINTS],
-    qd_estimated: bool,
+    pub seq: u64,
+    pub received: Option<Instant>,
+    pub stamp_ns: i64,
+    pub q: [f64; MAX_JOINTS],
+    pub qd: [f64; MAX_JOINTS],
+    pub qd_estimated: bool,
 }
 
 impl StateSample {
-    fn empty() -> Self {
+    pub fn empty() -> Self {
         StateSample {
             seq: 0,
             received: None,
@@ -64,7 +78,7 @@ impl StateSample {
 
 /// Input counters shared between the subscriber and the loop.
 #[derive(Default, Debug)]
-struct Counters {
+pub struct Counters {
     accepted: AtomicU64,
     missing_joint: AtomicU64,
     bad_length: AtomicU64,
@@ -152,10 +166,42 @@ fn wall_ns() -> i64 {
         .map_or(0, |d| d.as_nanos() as i64)
 }
 
+/// What the loop hands to the diagnostics thread once per `diagnostics_period`: plain
+/// numbers (no allocation to build or send); the thread formats the message.
+#[derive(Clone, Debug)]
+pub struct DiagSnapshot {
+    stamp_ns: i64,
+    controller: ControllerKind,
+    gravity_mode: GravityMode,
+    last_state: &'static str,
+    state_age: Option<Duration>,
+    rate_hz: u32,
+    periods: u64,
+    window: LoopStats,
+    run_period_err: Summary,
+    run_exec: Summary,
+    run_wake: Summary,
+    run_outside_band: u64,
+    overruns: u64,
+    new_overruns: u64,
+    new_drops: u64,
+    stale_periods: u64,
+    step_failures: u64,
+    publish_failures: u64,
+    saturated_periods: u64,
+    farc_delta: f64,
+    farc_adaptive_max: f64,
+}
+
 /// Everything the loop owns.
-struct ControlLoop {
+pub struct ControlLoop {
     cfg: Config,
-    io: Io,
+    io: LoopIo,
+    /// The outgoing messages, built in place every period.
+    command: CommandMsg,
+    reference_msg: MonitorMsg,
+    error_msg: MonitorMsg,
+    diag_tx: SyncSender<DiagSnapshot>,
     farc: FarcLaw,
     pd: PdController,
     trajectory: TrajectoryConfig,
@@ -174,7 +220,6 @@ struct ControlLoop {
     periods: u64,
     saturated_periods: u64,
     last_state: &'static str,
-    hardware_id: String,
     diag_due: Instant,
     window_overruns_start: u64,
     window_dropped_start: u64,
@@ -213,32 +258,28 @@ pub fn run(
     if let Some(c) = clock_sub {
         runtime.spawn(clock_task(c, Arc::clone(&clock_ns), wake_tx));
     }
-    let mut lp = ControlLoop {
-        farc: FarcLaw::new(cfg.farc.clone())?,
-        pd: PdController::new(cfg.pd.clone())?,
-        trajectory: cfg.trajectory.clone(),
-        reference: RefSample::zeros(n),
+    let Io {
+        command_pub,
+        reference_pub,
+        error_pub,
+        diagnostics_pub,
+    } = io;
+    let (diag_tx, diag_rx) = sync_channel::<DiagSnapshot>(4);
+    let diag_counters = Arc::clone(&counters);
+    let diag_handle = std::thread::Builder::new()
+        .name("farc_diagnostics".into())
+        .spawn(move || diagnostics_thread(diag_rx, diagnostics_pub, diag_counters, hardware_id))?;
+    let mut lp = ControlLoop::new(
+        cfg,
+        LoopIo {
+            command_pub,
+            reference_pub,
+            error_pub,
+        },
         output,
         counters,
-        q: vec![0.0; n],
-        qd: vec![0.0; n],
-        tau: vec![0.0; n],
-        t0_wall: None,
-        t0_sim: None,
-        step_failures: 0,
-        publish_failures: 0,
-        stale_periods: 0,
-        periods: 0,
-        saturated_periods: 0,
-        last_state: "no state yet",
-        hardware_id,
-        diag_due: Instant::now(),
-        window_overruns_start: 0,
-        window_dropped_start: 0,
-        throttle: Throttle::new(Duration::from_secs(1)),
-        io,
-        cfg,
-    };
+        diag_tx,
+    )?;
     let handle = std::thread::Builder::new()
         .name("farc_control".into())
         .spawn(move || {
@@ -251,12 +292,222 @@ pub fn run(
                 }
             }
         })?;
-    handle
+    let result = handle
         .join()
-        .map_err(|_| anyhow::anyhow!("control thread panicked"))?
+        .map_err(|_| anyhow::anyhow!("control thread panicked"))?;
+    // The loop's sender is gone with the loop: the diagnostics thread ends.
+    let _ = diag_handle.join();
+    result
+}
+
+/// Formats and publishes the loop's diagnostics snapshots until the loop ends.
+fn diagnostics_thread(
+    rx: Receiver<DiagSnapshot>,
+    publisher: Publisher<DiagnosticArray>,
+    counters: Arc<Counters>,
+    hardware_id: String,
+) {
+    while let Ok(snap) = rx.recv() {
+        let msg = diagnostics_message(&snap, &counters, &hardware_id);
+        if publisher.publish(msg).is_err() {
+            log::debug!("diagnostics not published (send window full)");
+        }
+    }
+}
+
+/// The `/diagnostics` message of one snapshot. Keys `period_error_*`, `exec_time_*` and
+/// `wake_latency_max_us` are over the last window (`diagnostics_period`); `run_*` keys are
+/// cumulative since start (quantiles to 1 µs for the period error, 0.1 µs for the
+/// execution time and wake-up latency).
+pub fn diagnostics_message(
+    snap: &DiagSnapshot,
+    c: &Counters,
+    hardware_id: &str,
+) -> DiagnosticArray {
+    let (level, message) = if snap.step_failures > 0 && snap.last_state == "ok" {
+        (
+            DiagnosticStatus::ERROR,
+            format!("{} control step failures", snap.step_failures),
+        )
+    } else if snap.last_state != "ok" {
+        (
+            DiagnosticStatus::WARN,
+            format!("{}: publishing zero torque", snap.last_state),
+        )
+    } else if snap.new_overruns > 0 || snap.new_drops > 0 {
+        (
+            DiagnosticStatus::WARN,
+            format!(
+                "{} overruns, {} dropped inputs in the last window",
+                snap.new_overruns, snap.new_drops
+            ),
+        )
+    } else {
+        (DiagnosticStatus::OK, "tracking".to_string())
+    };
+    let stats = &snap.window;
+    let (pe_mean, pe_std) = stats.period_error_mean_std();
+    let (ex_mean, ex_std) = stats.exec_mean_std();
+    let us = |s: f64| format!("{:.1}", s * 1e6);
+    let ns_us = |ns: f64| format!("{:.1}", ns * 1e-3);
+    let ins_us = |ns: i64| format!("{:.1}", ns as f64 * 1e-3);
+    let mut status = DiagnosticStatus::new(level, format!("{hardware_id}: control loop"), message);
+    status.hardware_id = hardware_id.to_string();
+    status.values = vec![
+        KeyValue::new(
+            "controller",
+            match snap.controller {
+                ControllerKind::Farc => "farc",
+                ControllerKind::Pd => "pd",
+            },
+        ),
+        KeyValue::new(
+            "gravity_mode",
+            match snap.gravity_mode {
+                GravityMode::Ground => "ground",
+                GravityMode::Space => "space",
+            },
+        ),
+        KeyValue::new("state", snap.last_state),
+        KeyValue::new(
+            "state_age_ms",
+            snap.state_age
+                .map_or("none".into(), |a| format!("{:.3}", a.as_secs_f64() * 1e3)),
+        ),
+        KeyValue::new("rate_hz", snap.rate_hz.to_string()),
+        KeyValue::new("periods", snap.periods.to_string()),
+        KeyValue::new("period_error_mean_us", us(pe_mean)),
+        KeyValue::new("period_error_std_us", us(pe_std)),
+        KeyValue::new("period_error_min_us", us(stats.period_err_min)),
+        KeyValue::new("period_error_max_us", us(stats.period_err_max)),
+        KeyValue::new("exec_time_mean_us", us(ex_mean)),
+        KeyValue::new("exec_time_std_us", us(ex_std)),
+        KeyValue::new("exec_time_max_us", us(stats.exec_max)),
+        KeyValue::new("wake_latency_max_us", us(stats.wake_max)),
+        KeyValue::new("overruns", snap.overruns.to_string()),
+        KeyValue::new("run_period_samples", snap.run_period_err.count.to_string()),
+        KeyValue::new(
+            "run_period_error_mean_us",
+            ns_us(snap.run_period_err.mean_ns),
+        ),
+        KeyValue::new("run_period_error_std_us", ns_us(snap.run_period_err.std_ns)),
+        KeyValue::new(
+            "run_period_error_min_us",
+            ins_us(snap.run_period_err.min_ns),
+        ),
+        KeyValue::new(
+            "run_period_error_p50_us",
+            ins_us(snap.run_period_err.p50_ns),
+        ),
+        KeyValue::new(
+            "run_period_error_p99_us",
+            ins_us(snap.run_period_err.p99_ns),
+        ),
+        KeyValue::new(
+            "run_period_error_p999_us",
+            ins_us(snap.run_period_err.p999_ns),
+        ),
+        KeyValue::new(
+            "run_period_error_max_us",
+            ins_us(snap.run_period_err.max_ns),
+        ),
+        KeyValue::new(
+            "run_periods_outside_band",
+            snap.run_outside_band.to_string(),
+        ),
+        KeyValue::new("run_exec_time_samples", snap.run_exec.count.to_string()),
+        KeyValue::new("run_exec_time_mean_us", ns_us(snap.run_exec.mean_ns)),
+        KeyValue::new("run_exec_time_std_us", ns_us(snap.run_exec.std_ns)),
+        KeyValue::new("run_exec_time_p50_us", ins_us(snap.run_exec.p50_ns)),
+        KeyValue::new("run_exec_time_p99_us", ins_us(snap.run_exec.p99_ns)),
+        KeyValue::new("run_exec_time_p999_us", ins_us(snap.run_exec.p999_ns)),
+        KeyValue::new("run_exec_time_max_us", ins_us(snap.run_exec.max_ns)),
+        KeyValue::new("run_wake_latency_p50_us", ins_us(snap.run_wake.p50_ns)),
+        KeyValue::new("run_wake_latency_p99_us", ins_us(snap.run_wake.p99_ns)),
+        KeyValue::new("run_wake_latency_p999_us", ins_us(snap.run_wake.p999_ns)),
+        KeyValue::new("run_wake_latency_max_us", ins_us(snap.run_wake.max_ns)),
+        KeyValue::new("stale_periods", snap.stale_periods.to_string()),
+        KeyValue::new(
+            "states_accepted",
+            c.accepted.load(Ordering::Relaxed).to_string(),
+        ),
+        KeyValue::new("dropped_inputs", c.dropped().to_string()),
+        KeyValue::new(
+            "dropped_missing_joint",
+            c.missing_joint.load(Ordering::Relaxed).to_string(),
+        ),
+        KeyValue::new(
+            "dropped_bad_length",
+            c.bad_length.load(Ordering::Relaxed).to_string(),
+        ),
+        KeyValue::new(
+            "dropped_non_finite",
+            c.non_finite.load(Ordering::Relaxed).to_string(),
+        ),
+        KeyValue::new(
+            "dropped_no_velocity",
+            c.no_velocity.load(Ordering::Relaxed).to_string(),
+        ),
+        KeyValue::new("step_failures", snap.step_failures.to_string()),
+        KeyValue::new("publish_failures", snap.publish_failures.to_string()),
+        KeyValue::new("saturated_periods", snap.saturated_periods.to_string()),
+        KeyValue::new("farc_delta", format!("{:.6}", snap.farc_delta)),
+        KeyValue::new(
+            "farc_adaptive_max",
+            format!("{:.6}", snap.farc_adaptive_max),
+        ),
+    ];
+    DiagnosticArray {
+        header: Header::new(Time::from_nanos(snap.stamp_ns), ""),
+        status: vec![status],
+    }
 }
 
 impl ControlLoop {
+    /// The loop's state, all buffers allocated here.
+    pub fn new(
+        cfg: Config,
+        io: LoopIo,
+        output: Output<StateSample>,
+        counters: Arc<Counters>,
+        diag_tx: SyncSender<DiagSnapshot>,
+    ) -> Result<Self> {
+        let n = cfg.joints.len();
+        anyhow::ensure!(n <= MAX_JOINTS, "at most {MAX_JOINTS} joints");
+        let names = Names(cfg.joints.clone().into());
+        Ok(ControlLoop {
+            farc: FarcLaw::new(cfg.farc.clone())?,
+            pd: PdController::new(cfg.pd.clone())?,
+            trajectory: cfg.trajectory.clone(),
+            reference: RefSample::zeros(n),
+            output,
+            counters,
+            q: vec![0.0; n],
+            qd: vec![0.0; n],
+            tau: vec![0.0; n],
+            command: CommandMsg {
+                data: FixedSeq::zeros(n),
+            },
+            reference_msg: MonitorMsg::new(names.clone()),
+            error_msg: MonitorMsg::new(names),
+            diag_tx,
+            t0_wall: None,
+            t0_sim: None,
+            step_failures: 0,
+            publish_failures: 0,
+            stale_periods: 0,
+            periods: 0,
+            saturated_periods: 0,
+            last_state: "no state yet",
+            diag_due: Instant::now(),
+            window_overruns_start: 0,
+            window_dropped_start: 0,
+            throttle: Throttle::new(Duration::from_secs(1)),
+            io,
+            cfg,
+        })
+    }
+
     fn n(&self) -> usize {
         self.cfg.joints.len()
     }
@@ -351,60 +602,75 @@ impl ControlLoop {
         Some((st.seq, st.received, st.stamp_ns))
     }
 
-    fn publish(&mut self, stamp_ns: i64, monitor: bool) {
-        let cmd = Float64MultiArray::from_data(self.tau.clone());
-        if self.io.command_pub.publish(cmd).is_err() {
-            self.publish_failures += 1;
-        }
+    /// Fill the outgoing messages in place (no allocation): the command from `tau`, and
+    /// when `monitor`, the reference and the tracking error.
+    fn prepare(&mut self, stamp_ns: i64, monitor: bool) {
+        self.command.data.as_mut_slice().copy_from_slice(&self.tau);
         if monitor {
-            let header = Header::new(Time::from_nanos(stamp_ns), "");
-            let reference = JointState {
-                header: header.clone(),
-                name: self.cfg.joints.clone(),
-                position: self.reference.q.clone(),
-                velocity: self.reference.qd.clone(),
-                effort: vec![],
-            };
-            let error = JointState {
-                header,
-                name: self.cfg.joints.clone(),
-                position: self
-                    .reference
-                    .q
-                    .iter()
-                    .zip(&self.q)
-                    .map(|(r, q)| r - q)
-                    .collect(),
-                velocity: self
-                    .reference
-                    .qd
-                    .iter()
-                    .zip(&self.qd)
-                    .map(|(r, q)| r - q)
-                    .collect(),
-                effort: vec![],
-            };
-            if self.io.reference_pub.publish(reference).is_err()
-                || self.io.error_pub.publish(error).is_err()
+            let stamp = Time::from_nanos(stamp_ns);
+            let (r, e) = (&mut self.reference_msg, &mut self.error_msg);
+            r.stamp = stamp;
+            e.stamp = stamp;
+            r.position.as_mut_slice().copy_from_slice(&self.reference.q);
+            r.velocity
+                .as_mut_slice()
+                .copy_from_slice(&self.reference.qd);
+            for (ei, (ri, qi)) in e
+                .position
+                .as_mut_slice()
+                .iter_mut()
+                .zip(self.reference.q.iter().zip(&self.q))
             {
-                self.publish_failures += 1;
+                *ei = ri - qi;
+            }
+            for (ei, (ri, qi)) in e
+                .velocity
+                .as_mut_slice()
+                .iter_mut()
+                .zip(self.reference.qd.iter().zip(&self.qd))
+            {
+                *ei = ri - qi;
             }
         }
     }
 
+    /// Hand the prepared messages to DDS (RustDDS serializes and sends them).
+    fn send(&mut self, monitor: bool) {
+        if self.io.command_pub.publish(self.command).is_err() {
+            self.publish_failures += 1;
+        }
+        if monitor
+            && (self
+                .io
+                .reference_pub
+                .publish(self.reference_msg.clone())
+                .is_err()
+                || self.io.error_pub.publish(self.error_msg.clone()).is_err())
+        {
+            self.publish_failures += 1;
+        }
+    }
+
+    fn publish(&mut self, stamp_ns: i64, monitor: bool) {
+        self.prepare(stamp_ns, monitor);
+        self.send(monitor);
+    }
+
     fn publish_zero_final(&mut self) {
         self.tau.fill(0.0);
-        let _ = self
-            .io
-            .command_pub
-            .publish(Float64MultiArray::from_data(self.tau.clone()));
+        self.prepare(0, false);
+        self.send(false);
         log::info!("stopped: published a final zero command");
     }
 
+    /// Once per `diagnostics_period`: a snapshot of the loop's numbers for the diagnostics
+    /// thread (allocation-free; one pass over each cumulative histogram). Starts a new
+    /// statistics window.
     fn diagnostics(
         &mut self,
         stamp_ns: i64,
         stats: &mut LoopStats,
+        hist: &LoopHistograms,
         overruns: u64,
         state_age: Option<Duration>,
     ) {
@@ -418,101 +684,34 @@ impl ControlLoop {
         let new_drops = dropped - self.window_dropped_start;
         self.window_overruns_start = overruns;
         self.window_dropped_start = dropped;
-        let (level, message) = if self.step_failures > 0 && self.last_state == "ok" {
-            (
-                DiagnosticStatus::ERROR,
-                format!("{} control step failures", self.step_failures),
-            )
-        } else if self.last_state != "ok" {
-            (
-                DiagnosticStatus::WARN,
-                format!("{}: publishing zero torque", self.last_state),
-            )
-        } else if new_overruns > 0 || new_drops > 0 {
-            (
-                DiagnosticStatus::WARN,
-                format!("{new_overruns} overruns, {new_drops} dropped inputs in the last window"),
-            )
-        } else {
-            (DiagnosticStatus::OK, "tracking".to_string())
-        };
-        let (pe_mean, pe_std) = stats.period_error_mean_std();
-        let (ex_mean, ex_std) = stats.exec_mean_std();
-        let us = |s: f64| format!("{:.1}", s * 1e6);
-        let c = &self.counters;
         let st = self.farc.state();
-        let mut status = DiagnosticStatus::new(
-            level,
-            format!("{}: control loop", self.hardware_id),
-            message,
-        );
-        status.hardware_id = self.hardware_id.clone();
-        status.values = vec![
-            KeyValue::new(
-                "controller",
-                match self.cfg.controller {
-                    ControllerKind::Farc => "farc",
-                    ControllerKind::Pd => "pd",
-                },
-            ),
-            KeyValue::new(
-                "gravity_mode",
-                match self.cfg.gravity_mode {
-                    GravityMode::Ground => "ground",
-                    GravityMode::Space => "space",
-                },
-            ),
-            KeyValue::new("state", self.last_state),
-            KeyValue::new(
-                "state_age_ms",
-                state_age.map_or("none".into(), |a| format!("{:.3}", a.as_secs_f64() * 1e3)),
-            ),
-            KeyValue::new("rate_hz", self.cfg.rate_hz.to_string()),
-            KeyValue::new("periods", self.periods.to_string()),
-            KeyValue::new("period_error_mean_us", us(pe_mean)),
-            KeyValue::new("period_error_std_us", us(pe_std)),
-            KeyValue::new("period_error_min_us", us(stats.period_err_min)),
-            KeyValue::new("period_error_max_us", us(stats.period_err_max)),
-            KeyValue::new("exec_time_mean_us", us(ex_mean)),
-            KeyValue::new("exec_time_std_us", us(ex_std)),
-            KeyValue::new("exec_time_max_us", us(stats.exec_max)),
-            KeyValue::new("wake_latency_max_us", us(stats.wake_max)),
-            KeyValue::new("overruns", overruns.to_string()),
-            KeyValue::new("stale_periods", self.stale_periods.to_string()),
-            KeyValue::new(
-                "states_accepted",
-                c.accepted.load(Ordering::Relaxed).to_string(),
-            ),
-            KeyValue::new("dropped_inputs", dropped.to_string()),
-            KeyValue::new(
-                "dropped_missing_joint",
-                c.missing_joint.load(Ordering::Relaxed).to_string(),
-            ),
-            KeyValue::new(
-                "dropped_bad_length",
-                c.bad_length.load(Ordering::Relaxed).to_string(),
-            ),
-            KeyValue::new(
-                "dropped_non_finite",
-                c.non_finite.load(Ordering::Relaxed).to_string(),
-            ),
-            KeyValue::new(
-                "dropped_no_velocity",
-                c.no_velocity.load(Ordering::Relaxed).to_string(),
-            ),
-            KeyValue::new("step_failures", self.step_failures.to_string()),
-            KeyValue::new("publish_failures", self.publish_failures.to_string()),
-            KeyValue::new("saturated_periods", self.saturated_periods.to_string()),
-            KeyValue::new("farc_delta", format!("{:.6}", st.delta)),
-            KeyValue::new("farc_adaptive_max", format!("{:.6}", st.max_abs())),
-        ];
-        stats.reset();
-        let msg = DiagnosticArray {
-            header: Header::new(Time::from_nanos(stamp_ns), ""),
-            status: vec![status],
+        let snap = DiagSnapshot {
+            stamp_ns,
+            controller: self.cfg.controller,
+            gravity_mode: self.cfg.gravity_mode,
+            last_state: self.last_state,
+            state_age,
+            rate_hz: self.cfg.rate_hz,
+            periods: self.periods,
+            window: stats.clone(),
+            run_period_err: hist.period_err.summary(),
+            run_exec: hist.exec.summary(),
+            run_wake: hist.wake.summary(),
+            run_outside_band: hist.periods_outside_band(),
+            overruns,
+            new_overruns,
+            new_drops,
+            stale_periods: self.stale_periods,
+            step_failures: self.step_failures,
+            publish_failures: self.publish_failures,
+            saturated_periods: self.saturated_periods,
+            farc_delta: st.delta,
+            farc_adaptive_max: st.max_abs(),
         };
-        if self.io.diagnostics_pub.publish(msg).is_err() {
-            self.publish_failures += 1;
+        stats.reset();
+        match self.diag_tx.try_send(snap) {
+            Ok(()) | Err(TrySendError::Disconnected(_)) => {}
+            Err(TrySendError::Full(_)) => self.publish_failures += 1,
         }
     }
 
@@ -529,35 +728,57 @@ impl ControlLoop {
             Duration::from_micros(u64::from(self.cfg.spin_margin_us)),
         );
         while let Some(tick) = timer.wait(|| stop.load(Ordering::SeqCst)) {
-            self.apply_changes(&mut changes, store);
-            let timeout = Duration::from_secs_f64(self.cfg.state_timeout_s);
-            let state = self.load_state();
-            let age = state
-                .and_then(|(_, r, _)| r)
-                .map(|r| tick.woke.saturating_duration_since(r));
-            let fresh = age.is_some_and(|a| a <= timeout);
-            let dt = period.as_secs_f64() * (1 + tick.skipped) as f64;
-            self.periods += 1;
-            if fresh {
-                let t0 = *self.t0_wall.get_or_insert(tick.deadline);
-                let t = tick.deadline.saturating_duration_since(t0).as_secs_f64();
-                self.step(t, dt);
-                self.last_state = "ok";
-            } else {
-                self.hold_zero(state.is_some());
-            }
-            let monitor = fresh
-                && self
-                    .periods
-                    .is_multiple_of(u64::from(self.cfg.monitor_every));
-            let now_ns = wall_ns();
-            self.publish(now_ns, monitor);
-            let overruns = timer.overruns;
-            self.diagnostics(now_ns, &mut timer.stats, overruns, age);
+            let monitor = self.wall_compute(&tick, &mut timer, &mut changes, store);
+            self.wall_send(monitor);
             timer.end_iteration(&tick);
         }
         self.publish_zero_final();
         Ok(())
+    }
+
+    /// One wall-clock iteration up to the DDS writes: parameter changes, the latest state,
+    /// the law (or zero torque when the state is stale), the outgoing messages, and the
+    /// diagnostics snapshot when due. Returns whether the monitor topics are due. Allocates
+    /// nothing unless a parameter changed.
+    pub fn wall_compute(
+        &mut self,
+        tick: &Tick,
+        timer: &mut LoopTimer,
+        changes: &mut UnboundedReceiver<Changes>,
+        store: &ParameterStore,
+    ) -> bool {
+        self.apply_changes(changes, store);
+        let period = timer.period();
+        let timeout = Duration::from_secs_f64(self.cfg.state_timeout_s);
+        let state = self.load_state();
+        let age = state
+            .and_then(|(_, r, _)| r)
+            .map(|r| tick.woke.saturating_duration_since(r));
+        let fresh = age.is_some_and(|a| a <= timeout);
+        let dt = period.as_secs_f64() * (1 + tick.skipped) as f64;
+        self.periods += 1;
+        if fresh {
+            let t0 = *self.t0_wall.get_or_insert(tick.deadline);
+            let t = tick.deadline.saturating_duration_since(t0).as_secs_f64();
+            self.step(t, dt);
+            self.last_state = "ok";
+        } else {
+            self.hold_zero(state.is_some());
+        }
+        let monitor = fresh
+            && self
+                .periods
+                .is_multiple_of(u64::from(self.cfg.monitor_every));
+        let now_ns = wall_ns();
+        self.prepare(now_ns, monitor);
+        let overruns = timer.overruns;
+        self.diagnostics(now_ns, &mut timer.stats, &timer.hist, overruns, age);
+        monitor
+    }
+
+    /// Send what [`ControlLoop::wall_compute`] prepared (the DDS part of an iteration).
+    pub fn wall_send(&mut self, monitor: bool) {
+        self.send(monitor);
     }
 
     /// State-triggered loop (`trigger = state`): a step as soon as a new joint state
@@ -572,6 +793,7 @@ impl ControlLoop {
     ) -> Result<()> {
         let period = Duration::from_secs_f64(1.0 / f64::from(self.cfg.rate_hz));
         let mut stats = LoopStats::new(period);
+        let mut hist = LoopHistograms::new(period);
         let mut last_seq = 0u64;
         let mut last_stamp: Option<i64> = None;
         let mut last_wake: Option<Instant> = None;
@@ -599,13 +821,16 @@ impl ControlLoop {
                     self.periods += 1;
                     if let Some(prev) = last_wake {
                         stats.add_period(woke - prev);
+                        hist.add_period(woke - prev);
                     }
                     last_wake = Some(woke);
                     let monitor = self
                         .periods
                         .is_multiple_of(u64::from(self.cfg.monitor_every));
                     self.publish(wall_ns(), monitor);
-                    stats.add_exec(woke.elapsed());
+                    let exec = woke.elapsed();
+                    stats.add_exec(exec);
+                    hist.exec.add(exec.as_nanos() as i64);
                     last_output = Instant::now();
                 }
                 _ if woke.duration_since(last_output) >= period
@@ -617,7 +842,7 @@ impl ControlLoop {
                 }
                 _ => {}
             }
-            self.diagnostics(wall_ns(), &mut stats, 0, age);
+            self.diagnostics(wall_ns(), &mut stats, &hist, 0, age);
         }
         self.publish_zero_final();
         Ok(())
@@ -636,6 +861,7 @@ impl ControlLoop {
     ) -> Result<()> {
         let period_ns = (1e9 / f64::from(self.cfg.rate_hz)).round() as i64;
         let mut stats = LoopStats::new(Duration::from_nanos(period_ns as u64));
+        let mut hist = LoopHistograms::new(Duration::from_nanos(period_ns as u64));
         let mut next_deadline: Option<i64> = None;
         let mut last_seq = 0u64;
         let mut last_step_ns: Option<i64> = None;
@@ -668,8 +894,10 @@ impl ControlLoop {
                 self.publish(stamp, monitor);
                 last_step_ns = Some(stamp);
                 next_deadline = Some(stamp + period_ns);
-                stats.add_exec(started.elapsed());
-                self.diagnostics(stamp, &mut stats, 0, None);
+                let exec = started.elapsed();
+                stats.add_exec(exec);
+                hist.exec.add(exec.as_nanos() as i64);
+                self.diagnostics(stamp, &mut stats, &hist, 0, None);
                 continue;
             }
             // The clock has passed a deadline without a fresh state: zero torque.
@@ -689,7 +917,7 @@ impl ControlLoop {
                     self.publish(deadline, monitor);
                     next_deadline =
                         Some(deadline + period_ns * (1 + (clock - deadline) / period_ns));
-                    self.diagnostics(clock, &mut stats, 0, None);
+                    self.diagnostics(clock, &mut stats, &hist, 0, None);
                 }
             }
         }

@@ -19,6 +19,7 @@
 
 mod config;
 mod control;
+mod wire;
 
 use std::sync::Arc;
 
@@ -65,17 +66,17 @@ fn main() -> Result<()> {
         },
     };
     let io = control::Io {
-        command_pub: ros_node::topic::publisher::<topics::EffortCommandsTopic>(
+        command_pub: ros_node::topic::publisher_as::<topics::EffortCommandsTopic, wire::CommandMsg>(
             &mut s.node,
             &s.ros.remap_topic(topics::EFFORT_COMMANDS),
             true,
         )?,
-        reference_pub: ros_node::topic::publisher::<topics::ReferenceTopic>(
+        reference_pub: ros_node::topic::publisher_as::<topics::ReferenceTopic, wire::MonitorMsg>(
             &mut s.node,
             &s.ros.remap_topic(topics::REFERENCE),
             true,
         )?,
-        error_pub: ros_node::topic::publisher::<topics::TrackingErrorTopic>(
+        error_pub: ros_node::topic::publisher_as::<topics::TrackingErrorTopic, wire::MonitorMsg>(
             &mut s.node,
             &s.ros.remap_topic(topics::TRACKING_ERROR),
             true,
