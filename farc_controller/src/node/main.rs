@@ -17,6 +17,8 @@
 //!   the failure counted;
 //! - SIGINT/SIGTERM: a final zero command is published, then the node leaves the graph.
 
+#[cfg(test)]
+mod alloc_test;
 mod config;
 mod control;
 mod wire;
