@@ -15,14 +15,20 @@
 //!   (optional): the controller's `farc_delta`, `farc_adaptive_max`.
 //! * every topic: count, rate, median interval and largest gap of the receive times.
 //!
-//! Time axis: receive time (the bag's log time) minus the receive time of the first
-//! command, in seconds. For an offline bag the receive time is the simulated time.
+//! Time axis: the plant's simulated time, as seconds. Every message is placed by its receive
+//! time (the bag's log time) minus the offset between receive time and `/joint_states`
+//! stamp (the plant's simulated time; the smallest offset seen, i.e. the least delayed
+//! sample). Two recorders of one run thus share one time axis, and a live bag lines up with
+//! the offline run of the same scenario: the plant's time starts with the first command
+//! (`wait_for_first_command`). Without joint states, time 0 is the first command. For an
+//! offline bag the receive time is the simulated time.
 
 use std::collections::BTreeMap;
 use std::path::Path;
 
 use msgs::topics::{
-    BaseOdometryTopic, DiagnosticsTopic, EffortCommandsTopic, PARAMETER_EVENTS, Topic,
+    BaseOdometryTopic, DiagnosticsTopic, EffortCommandsTopic, JointStatesTopic, PARAMETER_EVENTS,
+    Topic,
 };
 use msgs::{
     DiagnosticArray, Float64MultiArray, JointState, Odometry, ParameterEvent, RosMessage, from_cdr,
@@ -234,6 +240,8 @@ struct Decoded {
     diagnostics: Vec<Timed<DiagnosticArray>>,
     events: Vec<Timed<ParameterEvent>>,
     log_times: BTreeMap<usize, Vec<u64>>,
+    /// Smallest receive time minus stamp of `/joint_states` [ns].
+    state_offset_ns: Option<i64>,
 }
 
 fn decode_all(bag: &Bag, opts: &Options) -> Result<Decoded, AnalysisError> {
@@ -245,6 +253,7 @@ fn decode_all(bag: &Bag, opts: &Options) -> Result<Decoded, AnalysisError> {
     let idx_odom = expect_type::<Odometry>(bag, BaseOdometryTopic::NAME)?;
     let idx_diag = expect_type::<DiagnosticArray>(bag, DiagnosticsTopic::NAME)?;
     let idx_ev = expect_type::<ParameterEvent>(bag, PARAMETER_EVENTS)?;
+    let idx_js = expect_type::<JointState>(bag, JointStatesTopic::NAME)?;
     let mut d = Decoded::default();
     let mut failure: Option<AnalysisError> = None;
     let mut counts: BTreeMap<usize, usize> = BTreeMap::new();
@@ -291,6 +300,11 @@ fn decode_all(bag: &Bag, opts: &Options) -> Result<Decoded, AnalysisError> {
             get(&m, bag, &bag_name, index).map(|x| d.diagnostics.push(x))
         } else if t == idx_ev {
             get(&m, bag, &bag_name, index).map(|x| d.events.push(x))
+        } else if t == idx_js {
+            get::<JointState>(&m, bag, &bag_name, index).map(|x| {
+                let off = x.log_ns as i64 - x.msg.header.stamp.to_nanos();
+                d.state_offset_ns = Some(d.state_offset_ns.map_or(off, |o| o.min(off)));
+            })
         } else {
             Ok(())
         };
@@ -455,7 +469,10 @@ pub fn analyse(path: &Path, opts: &Options) -> Result<Report, AnalysisError> {
         });
     }
 
-    let t0 = d.commands[0].log_ns.min(d.errors[0].log_ns);
+    let t0 = match d.state_offset_ns {
+        Some(off) => off.max(0) as u64,
+        None => d.commands[0].log_ns.min(d.errors[0].log_ns),
+    };
     let rel = |ns: u64| (ns as f64 - t0 as f64) * 1e-9;
 
     // Phase boundaries from the plant's gravity_mode events.
