@@ -31,8 +31,9 @@ if cargo tree -p farc_controller -e normal --prefix none | grep -q '^plant_sim v
 fi
 cargo test -p plant_sim -p farc_controller --no-default-features
 
-step "node binaries (release, used by the DDS tests)"
-cargo build --release -p plant_sim --bin plant_sim -p farc_controller --bin farc_controller
+step "node binaries and bag tools (release, used by the DDS and bag tests)"
+cargo build --release -p plant_sim --bin plant_sim -p farc_controller --bin farc_controller \
+    -p closed_loop --bin farc_offline --bin farc_bag
 
 step "Rust tests (workspace, all features), run inside a loopback-only network namespace"
 # Build first (cargo may need the registry), then run offline inside the namespace: some

@@ -1,0 +1,211 @@
+"""Bags written by Rust, read by rosbags; one analysis (``farc_bag``) for live and offline bags.
+
+1. ``farc_offline run --bag`` writes a bag that rosbags' ``AnyReader`` opens: every type with
+   the message definition and RIHS01 hash that rosbags computes for Kilted and that the ROS
+   packages' own type descriptions give; the offered QoS of our writers; every message decodes
+   with rosbags' typestore and equals the run's CSV.
+2. The same bag copied into sqlite3 storage by rosbags' own ``Writer``: ``farc_bag`` gives
+   exactly the same metrics from both storages.
+3. A live run (plant_sim + farc_controller, the demo driver with ``--record``: ground, switch,
+   orbit) and the offline run of the same scenario (same switch time on the plant's clock,
+   same torque limit), both analysed by ``farc_bag analyze --json``: the switch is found, the
+   rates are the nodes', and live and offline agree within the tolerance real time allows.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.interfaces import MessageDefinitionFormat
+from rosbags.typesys import Stores, get_typestore
+
+import nodes
+
+KILTED = get_typestore(Stores.ROS2_KILTED)
+TOOLS = ("farc_offline", "farc_bag")
+_tools: dict[str, Path] | None = None
+
+
+@pytest.fixture(scope="session")
+def tools() -> dict[str, Path]:
+    """The offline runner and the bag analysis, built (or found up to date) by cargo."""
+    global _tools
+    if _tools is None:
+        target = Path(os.environ.get("FARC_TARGET_DIR", nodes.REPO / "target"))
+        cargo = shutil.which("cargo")
+        if cargo is not None:
+            cmd = [cargo, "build", "--quiet", "--release", "-p", "closed_loop"] + [a for t in TOOLS for a in ("--bin", t)]
+            proc = subprocess.run(
+                cmd, cwd=nodes.REPO, env=dict(os.environ, CARGO_TARGET_DIR=str(target)), capture_output=True, text=True, timeout=900
+            )
+            if proc.returncode != 0:
+                pytest.fail(f"cargo build of {TOOLS} failed:\n{proc.stderr}")
+        _tools = {t: target / "release" / t for t in TOOLS}
+    return _tools
+
+
+def run(cmd: list, timeout: float = 120) -> subprocess.CompletedProcess:
+    proc = subprocess.run([str(c) for c in cmd], capture_output=True, text=True, timeout=timeout)
+    assert proc.returncode == 0, f"{cmd}\n{proc.stdout}\n{proc.stderr}"
+    return proc
+
+
+def ros_type_hash(msgtype: str) -> str:
+    """The RIHS01 hash the installed ROS package's type description gives."""
+    from ament_index_python.packages import get_package_share_directory
+
+    pkg, _, name = msgtype.split("/")
+    desc = json.loads((Path(get_package_share_directory(pkg)) / "msg" / f"{name}.json").read_text())
+    (h,) = [x["hash_string"] for x in desc["type_hashes"] if x["type_name"] == msgtype]
+    return h
+
+
+def analyse(tools, bag: Path, tmp: Path, *extra: str) -> dict:
+    out = tmp / f"{bag.name}.json"
+    run([tools["farc_bag"], "analyze", bag, "--json", out, *extra])
+    (report,) = json.loads(out.read_text())
+    return report
+
+
+def test_offline_bag_is_what_rosbags_and_ros_expect(tools, tmp_path):
+    bag, csv = tmp_path / "offline", tmp_path / "offline.csv"
+    run([tools["farc_offline"], "--quiet", "run", "--model", "switch", "--switch-at", "1", "--duration", "2",
+         "--torque-limit", "200", "--csv", csv, "--bag", bag])
+    rows = [line.split(",") for line in csv.read_text().splitlines()]
+    header, rows = rows[0], [[float(v) if v not in ("ground", "space") else v for v in r] for r in rows[1:]]
+    col = {h: i for i, h in enumerate(header)}
+    with AnyReader([bag], default_typestore=KILTED) as reader:
+        conns = {c.topic: c for c in reader.connections}
+        assert set(conns) == {
+            "/clock", "/joint_states", "/effort_controller/commands", "/farc_controller/reference",
+            "/farc_controller/tracking_error", "/plant_sim/end_effector", "/plant_sim/base_odometry",
+            "/diagnostics", "/parameter_events",
+        }
+        for c in conns.values():
+            assert c.digest == KILTED.hash_rihs01(c.msgtype) == ros_type_hash(c.msgtype), c.msgtype
+            assert c.msgdef.format == MessageDefinitionFormat.MSG
+            assert c.msgdef.data == KILTED.generate_msgdef(c.msgtype, ros_version=2)[0], c.msgtype
+            (qos,) = c.ext.offered_qos_profiles
+            assert qos.reliability.name == "RELIABLE" and qos.durability.name == "VOLATILE", c.topic
+        assert conns["/joint_states"].msgcount == 2000
+        assert conns["/farc_controller/tracking_error"].msgcount == 200
+        assert conns["/parameter_events"].msgcount == 1
+        states = []
+        for con, t, raw in reader.messages():
+            msg = reader.deserialize(raw, con.msgtype)  # every message decodes
+            if con.topic == "/joint_states":
+                states.append((t, msg))
+            if con.topic == "/parameter_events":
+                assert t == 1_000_000_000 and msg.node == "/plant_sim"
+                assert [(p.name, p.value.string_value) for p in msg.changed_parameters] == [("gravity_mode", "space")]
+    assert len(states) == len(rows)
+    for (t, js), row in zip(states, rows):
+        assert t == round(row[col["t"]] * 1e9)
+        assert js.header.stamp.sec * 10**9 + js.header.stamp.nanosec == t
+        assert list(js.name) == ["joint1", "joint2"]
+        for i in (1, 2):
+            assert js.position[i - 1] == pytest.approx(row[col[f"q_{i}"]], abs=1e-12)
+            assert js.effort[i - 1] == pytest.approx(row[col[f"tau_{i}"]], abs=1e-12)
+
+
+def test_sqlite3_copy_by_rosbags_gives_the_same_metrics(tools, tmp_path):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    bag = tmp_path / "offline"
+    run([tools["farc_offline"], "--quiet", "run", "--model", "switch", "--switch-at", "1", "--duration", "2",
+         "--torque-limit", "200", "--csv", tmp_path / "o.csv", "--bag", bag])
+    copy = tmp_path / "copy_db3"
+    with AnyReader([bag], default_typestore=KILTED) as reader, Writer(copy, version=9, storage_plugin=StoragePlugin.SQLITE3) as w:
+        conns = {
+            c.id: w.add_connection(c.topic, c.msgtype, typestore=KILTED, offered_qos_profiles=c.ext.offered_qos_profiles)
+            for c in reader.connections
+        }
+        for con, t, raw in reader.messages():
+            w.write(conns[con.id], t, raw)
+    a, b = analyse(tools, bag, tmp_path), analyse(tools, copy, tmp_path)
+    assert (a["storage"], b["storage"]) == ("mcap", "sqlite3")
+    assert a["phases"] == b["phases"] and a["switches"] == b["switches"] == [[1.0, "space"]]
+    strip = lambda r: [{k: v for k, v in t.items()} for t in r["topics"]]  # noqa: E731
+    assert strip(a) == strip(b)
+    assert a["phases"][0]["settled"]["samples"] == 0  # 1 s phase, 2 s skip
+    assert a["phases"][1]["all"]["samples"] == 100
+
+
+def phase(report: dict, mode: str) -> dict:
+    (p,) = [p for p in report["phases"] if p["mode"] == mode]
+    return p
+
+
+@pytest.mark.timeout(120)
+def test_live_and_offline_bags_give_the_same_metrics(launch, peer, tmp_path, tools):
+    # The recorder starts first and the switch comes from this (already running) rclpy
+    # process: no Python start-up competes with the nodes for the 2 cores during the run.
+    live_mcap = tmp_path / "live_mcap"
+    rec = subprocess.Popen(
+        [sys.executable, str(nodes.REPO / "launch_scripts" / "record.py"), "-o", str(live_mcap)],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
+    )
+    lines: list[str] = []
+    threading.Thread(target=lambda: lines.extend(ln.rstrip() for ln in rec.stdout), daemon=True).start()
+    try:
+        peer.spin_for(2.0)  # the recorder imports rclpy and creates its node
+        launch.plant()
+        launch.controller(nodes.LIMITED)
+        wanted = {nodes.JOINT_STATES, nodes.COMMANDS, nodes.REFERENCE, nodes.TRACKING_ERROR}
+        peer.spin_until(
+            lambda: wanted <= {ln.split()[2] for ln in list(lines) if ln.startswith("record: + ")}, 20, "recorder subscribed"
+        )
+        peer.spin_for(4.0)
+        assert nodes.ParamClient(peer, "/plant_sim").set("gravity_mode", "space").successful
+        peer.spin_for(4.0)
+    finally:
+        rec.send_signal(signal.SIGINT)
+        rec.wait(20)
+    assert rec.returncode == 0, "\n".join(lines)
+    live = analyse(tools, live_mcap, tmp_path)
+    assert live["storage"] == "mcap"
+    ((t_switch, to),) = live["switches"]
+    assert to == "space" and 3.5 < t_switch < 12, live["switches"]
+    # Message rates of the live bag: the nodes' rates.
+    rates = {t["topic"]: t for t in live["topics"]}
+    assert rates["/joint_states"]["rate_hz"] == pytest.approx(1000, rel=0.1)
+    assert rates["/effort_controller/commands"]["rate_hz"] == pytest.approx(1000, rel=0.1)
+    assert rates["/farc_controller/tracking_error"]["rate_hz"] == pytest.approx(100, rel=0.1)
+
+    # The offline run of the same scenario: the same switch time and length, limit 200 N m.
+    end = live["span_s"][1]
+    offline = tmp_path / "offline"
+    run([tools["farc_offline"], "--quiet", "run", "--model", "switch", "--switch-at", f"{t_switch:.3f}",
+         "--duration", f"{end:.3f}", "--torque-limit", "200", "--csv", tmp_path / "off.csv", "--bag", offline])
+    off = analyse(tools, offline, tmp_path)
+    assert off["switches"][0][0] == pytest.approx(t_switch, abs=1e-3)
+    report = []
+    for mode in ("ground", "space"):
+        a, b = phase(live, mode), phase(off, mode)
+        report.append(f"{mode}: live {a['settled']['task_rms'] * 1e3:.3f} mm / offline {b['settled']['task_rms'] * 1e3:.3f} mm,"
+                      f" peak tau live {a['tau_peak']} offline {b['tau_peak']}; live joint-state gaps: max"
+                      f" {rates['/joint_states']['max_gap_s'] * 1e3:.1f} ms at {rates['/joint_states']['max_gap_at_s']:.2f} s")
+    # Tolerances. On the ground (error ~1.3 mm, set by the trajectory) live and offline agree
+    # within a few % on an idle machine; 50 % allows a loaded one. In orbit the offline error
+    # is ~0.05 mm, and over DDS every scheduling hiccup of a few ms (a stale state against
+    # kp = 25 000) adds a torque spike: measured here 0.03 mm idle, 0.4 mm with the other core
+    # busy, so the bound is absolute, 1 mm, and the peaks are only bounded below (the live run
+    # needs at least the offline run's torque; hiccups only add to it).
+    g_live, g_off = phase(live, "ground"), phase(off, "ground")
+    s_live, s_off = phase(live, "space"), phase(off, "space")
+    assert g_live["settled"]["task_rms"] == pytest.approx(g_off["settled"]["task_rms"], rel=0.5), report
+    for j in range(2):
+        assert g_live["settled"]["joint_rms"][j] == pytest.approx(g_off["settled"]["joint_rms"][j], rel=0.5, abs=2e-4), report
+        assert s_live["settled"]["joint_rms"][j] == pytest.approx(s_off["settled"]["joint_rms"][j], abs=1e-3), report
+        assert g_live["tau_peak"][j] >= 0.5 * g_off["tau_peak"][j], report
+    assert s_live["settled"]["task_rms"] == pytest.approx(s_off["settled"]["task_rms"], abs=1e-3), report
+    print("\n[live vs offline] " + "\n[live vs offline] ".join(report))
