@@ -21,6 +21,7 @@
 mod alloc_test;
 mod config;
 mod control;
+mod realtime;
 mod wire;
 
 use std::sync::Arc;
