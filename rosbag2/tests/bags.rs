@@ -398,3 +398,71 @@ rosbag2_bagfile_information:
     );
     assert_eq!(<JointState as RosMessage>::TYPE_NAME, t.type_name);
 }
+
+/// An MCAP file as `ros2 bag record` (rosbag2_storage_mcap) writes it: zstd-compressed
+/// chunks, the `rosbag2` metadata record, channel metadata with the QoS as a YAML string in
+/// rmw's integer enums (Humble) and the type hash, no `metadata.yaml` next to it.
+#[test]
+fn zstd_mcap_as_ros2_bag_record_writes_it() {
+    use std::collections::BTreeMap;
+    let root = tmp("zstd");
+    let path = root.join("rec_0.mcap");
+    let file = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
+    let mut w = mcap::WriteOptions::new()
+        .profile("ros2")
+        .compression(Some(mcap::Compression::Zstd))
+        .create(file)
+        .unwrap();
+    let schema = w
+        .add_schema(
+            JointState::TYPE_NAME,
+            "ros2msg",
+            JointState::DEFINITION.as_bytes(),
+        )
+        .unwrap();
+    let qos = "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 9223372036\n    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n  avoid_ros_namespace_conventions: false\n";
+    let meta = BTreeMap::from([
+        ("offered_qos_profiles".to_string(), qos.to_string()),
+        (
+            "topic_type_hash".to_string(),
+            JointState::TYPE_HASH.to_string(),
+        ),
+    ]);
+    let ch = w
+        .add_channel(schema, "/joint_states", "cdr", &meta)
+        .unwrap();
+    w.write_metadata(&mcap::records::Metadata {
+        name: "rosbag2".into(),
+        metadata: BTreeMap::from([("serialized_metadata".into(), String::new())]),
+    })
+    .unwrap();
+    for k in 0..500u32 {
+        let data = to_cdr_le(&joint_state(k)).unwrap();
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: ch,
+                sequence: k,
+                log_time: u64::from(k) * 1000,
+                publish_time: u64::from(k) * 1000,
+            },
+            &data,
+        )
+        .unwrap();
+    }
+    w.finish().unwrap();
+    drop(w);
+
+    for bag in [Bag::open(&root).unwrap(), Bag::open(&path).unwrap()] {
+        let (_, t) = bag.topic("/joint_states").unwrap();
+        assert_eq!(t.type_hash, JointState::TYPE_HASH);
+        assert_eq!(t.offered_qos[0].reliability, "reliable");
+        assert_eq!(t.offered_qos[0].history, "unknown");
+        let mut last = None;
+        let n = bag
+            .for_each_message(|m| last = Some(from_cdr::<JointState>(m.data).unwrap()))
+            .unwrap();
+        assert_eq!(n, 500);
+        assert_eq!(last.unwrap(), joint_state(499));
+    }
+    std::fs::remove_dir_all(root).unwrap();
+}
