@@ -360,17 +360,30 @@ fn decode_all(bag: &Bag, opts: &Options) -> Result<Decoded, AnalysisError> {
     Ok(d)
 }
 
-/// Positions of `names` in `msg.name`, or why not.
-fn joint_order(msg: &JointState, names: &[String]) -> Result<Vec<usize>, String> {
-    names
-        .iter()
-        .map(|n| {
-            msg.name
+/// Positions of the wanted joints in a message's `name`, recomputed only when the names
+/// change (joints are matched by name, as ros2_control does).
+#[derive(Default)]
+struct JointOrder {
+    names: Vec<String>,
+    order: Vec<usize>,
+}
+
+impl JointOrder {
+    fn get(&mut self, msg: &JointState, wanted: &[String]) -> Result<Vec<usize>, String> {
+        if self.order.is_empty() || self.names != msg.name {
+            self.order = wanted
                 .iter()
-                .position(|m| m == n)
-                .ok_or_else(|| format!("joint {n} is not in {:?}", msg.name))
-        })
-        .collect()
+                .map(|n| {
+                    msg.name
+                        .iter()
+                        .position(|m| m == n)
+                        .ok_or_else(|| format!("joint {n} is not in {:?}", msg.name))
+                })
+                .collect::<Result<_, _>>()?;
+            self.names = msg.name.clone();
+        }
+        Ok(self.order.clone())
+    }
 }
 
 fn pick(values: &[f64], order: &[usize]) -> Option<Vec<f64>> {
@@ -531,36 +544,26 @@ pub fn analyse(path: &Path, opts: &Options) -> Result<Report, AnalysisError> {
     }
     let mut rows = Vec::with_capacity(d.errors.len());
     let mut unpaired = 0;
-    let mut order_err: Option<(Vec<String>, Vec<usize>)> = None;
-    let mut order_ref: Option<(Vec<String>, Vec<usize>)> = None;
+    let mut order_err = JointOrder::default();
+    let mut order_ref = JointOrder::default();
     let mut cmd_len_bad = 0usize;
     for e in &d.errors {
         let Some(r) = refs.get(&e.msg.header.stamp.to_nanos()) else {
             unpaired += 1;
             continue;
         };
-        let oe = match &order_err {
-            Some((names, o)) if *names == e.msg.name => o.clone(),
-            _ => {
-                let o = joint_order(&e.msg, &joints).map_err(|reason| AnalysisError::Joints {
-                    bag: bag_name.clone(),
-                    reason: format!("tracking error: {reason}"),
-                })?;
-                order_err = Some((e.msg.name.clone(), o.clone()));
-                o
-            }
-        };
-        let or = match &order_ref {
-            Some((names, o)) if *names == r.name => o.clone(),
-            _ => {
-                let o = joint_order(r, &joints).map_err(|reason| AnalysisError::Joints {
-                    bag: bag_name.clone(),
-                    reason: format!("reference: {reason}"),
-                })?;
-                order_ref = Some((r.name.clone(), o.clone()));
-                o
-            }
-        };
+        let oe = order_err
+            .get(&e.msg, &joints)
+            .map_err(|reason| AnalysisError::Joints {
+                bag: bag_name.clone(),
+                reason: format!("tracking error: {reason}"),
+            })?;
+        let or = order_ref
+            .get(r, &joints)
+            .map_err(|reason| AnalysisError::Joints {
+                bag: bag_name.clone(),
+                reason: format!("reference: {reason}"),
+            })?;
         let (Some(err_q), Some(err_qd), Some(q_ref), Some(qd_ref)) = (
             pick(&e.msg.position, &oe),
             pick(&e.msg.velocity, &oe),
