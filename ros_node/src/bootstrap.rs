@@ -60,6 +60,19 @@ pub enum Start {
     Done,
 }
 
+/// The log filter of our nodes when `RUST_LOG` is not set: `info` for our crates, `warn` for
+/// RustDDS. RustDDS logs at `info` every time its writer-to-event-loop wake-up pipe is full
+/// (`mio_source: PollEventSender.send: Resource temporarily unavailable`): at 1 kHz that was
+/// ~1300 lines a second per node, formatted and written on RustDDS's event-loop thread
+/// (found by profiling the controller, BENCHMARKS.md "Where the time goes").
+pub const DEFAULT_LOG_FILTER: &str = "info,rustdds=warn";
+
+/// Initialises `env_logger` with [`DEFAULT_LOG_FILTER`] unless `RUST_LOG` says otherwise.
+pub fn init_logging() {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(DEFAULT_LOG_FILTER))
+        .init();
+}
+
 /// Parse `std::env::args()`, answer `--help` (prints `help`) and `--parameters-markdown`,
 /// create the context from `ROS_DOMAIN_ID` / `ROS_AUTOMATIC_DISCOVERY_RANGE` /
 /// `ROS_LOCALHOST_ONLY` (ros2-client reads none of them), the node (name and namespace

@@ -36,7 +36,7 @@ const DEFAULT_NAME: &str = "farc_controller";
 const HELP: &str = "farc_controller: the FARC control node.\nUsage: farc_controller [--ros-args -p name:=value --params-file FILE -r from:=to]\nParameters: see README (ROS 2 interface), --parameters-markdown, or `ros2 param describe`.";
 
 fn main() -> Result<()> {
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
+    ros_node::bootstrap::init_logging();
     let Start::Run(mut s) =
         ros_node::bootstrap::start(DEFAULT_NAME, HELP, declarations(), validator())?
     else {

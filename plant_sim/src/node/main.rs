@@ -23,7 +23,7 @@ const DEFAULT_NAME: &str = "plant_sim";
 const HELP: &str = "plant_sim: the simulated arm.\nUsage: plant_sim [--ros-args -p name:=value --params-file FILE -r from:=to]\nParameters: see README (ROS 2 interface), --parameters-markdown, or `ros2 param describe`.";
 
 fn main() -> Result<()> {
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
+    ros_node::bootstrap::init_logging();
     let Start::Run(mut s) = ros_node::bootstrap::start(
         DEFAULT_NAME,
         HELP,
