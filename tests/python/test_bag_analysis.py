@@ -30,6 +30,9 @@ from rosbags.typesys import Stores, get_typestore
 
 import nodes
 
+sys.path.insert(0, str(nodes.REPO / "launch_scripts"))
+import record  # noqa: E402  (the recorder's table of topics and types)
+
 KILTED = get_typestore(Stores.ROS2_KILTED)
 TOOLS = ("farc_offline", "farc_bag")
 _tools: dict[str, Path] | None = None
@@ -85,11 +88,9 @@ def test_offline_bag_is_what_rosbags_and_ros_expect(tools, tmp_path):
     col = {h: i for i, h in enumerate(header)}
     with AnyReader([bag], default_typestore=KILTED) as reader:
         conns = {c.topic: c for c in reader.connections}
-        assert set(conns) == {
-            "/clock", "/joint_states", "/effort_controller/commands", "/farc_controller/reference",
-            "/farc_controller/tracking_error", "/plant_sim/end_effector", "/plant_sim/base_odometry",
-            "/diagnostics", "/parameter_events",
-        }
+        # The offline bag (topic names and types from msgs/src/topics.rs) and the live
+        # recorder's table hold the same topics with the same types.
+        assert {t: c.msgtype for t, c in conns.items()} == record.TOPICS
         for c in conns.values():
             assert c.digest == KILTED.hash_rihs01(c.msgtype) == ros_type_hash(c.msgtype), c.msgtype
             assert c.msgdef.format == MessageDefinitionFormat.MSG
