@@ -49,7 +49,10 @@ impl NodeProcess {
             .args(args)
             .env("ROS_DOMAIN_ID", domain.to_string())
             .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-            .env("RUST_LOG", "warn")
+            .env(
+                "RUST_LOG",
+                std::env::var("RUST_LOG").unwrap_or_else(|_| "warn".into()),
+            )
             .stdout(out.try_clone().expect("log file"))
             .stderr(out)
             .stdin(Stdio::null())
@@ -78,6 +81,11 @@ impl NodeProcess {
         let _ = self.child.kill();
         let _ = self.child.wait();
         None
+    }
+
+    /// The node's process id (for /proc readings).
+    pub fn pid(&self) -> u32 {
+        self.child.id()
     }
 
     /// The node's output so far (for assertion messages).

@@ -34,86 +34,18 @@
 
 use std::collections::HashMap;
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use futures::StreamExt;
 use msgs::topics::{self, Topic};
-use system_tests::{bin_dir, context, domain_id};
+use system_tests::{NodeProcess, context, domain_id};
 
 const STEP: f64 = 1e-7;
 const KP: f64 = 250.0;
 const WARMUP_S: f64 = 3.0;
-
-/// A node process with its pid (stopped with SIGINT).
-struct Proc {
-    name: String,
-    child: Child,
-    log: PathBuf,
-}
-
-impl Proc {
-    fn start(binary: &str, domain: u16, args: &[String]) -> Proc {
-        let path = bin_dir().join(binary);
-        assert!(
-            path.exists(),
-            "{} not found: build it first",
-            path.display()
-        );
-        let log = std::env::temp_dir().join(format!("bench_{binary}_{domain}.log"));
-        let out = std::fs::File::create(&log).expect("log file");
-        let child = Command::new(&path)
-            .arg("--ros-args")
-            .args(args)
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-            .env(
-                "RUST_LOG",
-                std::env::var("RUST_LOG").unwrap_or("warn".into()),
-            )
-            .stdout(out.try_clone().expect("log file"))
-            .stderr(out)
-            .stdin(Stdio::null())
-            .spawn()
-            .unwrap_or_else(|e| panic!("starting {}: {e}", path.display()));
-        Proc {
-            name: binary.into(),
-            child,
-            log,
-        }
-    }
-
-    fn pid(&self) -> u32 {
-        self.child.id()
-    }
-
-    fn stop(&mut self) {
-        // SAFETY: kill(2) on our own child's pid.
-        unsafe {
-            libc::kill(self.child.id() as i32, libc::SIGINT);
-        }
-        let end = Instant::now() + Duration::from_secs(5);
-        while Instant::now() < end {
-            if let Ok(Some(_)) = self.child.try_wait() {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-        eprintln!("{} had to be killed; log {}", self.name, self.log.display());
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        if let Ok(None) = self.child.try_wait() {
-            self.stop();
-        }
-    }
-}
 
 /// utime + stime of `pid` [s].
 fn cpu_seconds(pid: u32) -> f64 {
@@ -253,7 +185,7 @@ fn phase_closed(opts: &Opts) {
         .unwrap();
     let diag = watch_diagnostics(&mut node);
     let rate = format!("rate_hz:={}", opts.rate as i64);
-    let mut plant = Proc::start(
+    let mut plant = start_node(
         "plant_sim",
         domain,
         &[
@@ -263,7 +195,7 @@ fn phase_closed(opts: &Opts) {
             "gravity_mode:=ground".into(),
         ],
     );
-    let mut ctrl = Proc::start("farc_controller", domain, &ctrl_args(&[], opts));
+    let mut ctrl = start_node("farc_controller", domain, &ctrl_args(&[], opts));
     std::thread::sleep(Duration::from_secs_f64(WARMUP_S));
     let t0 = Instant::now();
     let (c0, p0) = (cpu_seconds(ctrl.pid()), cpu_seconds(plant.pid()));
@@ -282,8 +214,8 @@ fn phase_closed(opts: &Opts) {
     // The last diagnostics (1 s period) are at most a second old.
     std::thread::sleep(Duration::from_millis(1100));
     let d = diag.lock().unwrap().clone();
-    ctrl.stop();
-    plant.stop();
+    stop_node(&mut ctrl);
+    stop_node(&mut plant);
     println!(
         "closed: plant_sim + farc_controller (FARC, circle, ground), {} Hz, {:.0} s after {WARMUP_S} s warm-up:",
         opts.rate, wall
@@ -367,7 +299,7 @@ fn phase_latency(opts: &Opts, trigger: &str) {
         });
     }
     let trigger_arg = format!("trigger:={trigger}");
-    let mut ctrl = Proc::start(
+    let mut ctrl = start_node(
         "farc_controller",
         domain,
         &ctrl_args(
@@ -416,7 +348,7 @@ fn phase_latency(opts: &Opts, trigger: &str) {
     let cpu = cpu_seconds(ctrl.pid()) - c0.unwrap();
     std::thread::sleep(Duration::from_millis(1100));
     let d = diag.lock().unwrap().clone();
-    ctrl.stop();
+    stop_node(&mut ctrl);
     let mut lat: Vec<f64> = (warmup..total)
         .filter_map(|j| {
             let (s, a) = (
@@ -536,5 +468,16 @@ fn main() {
             other => panic!("unknown phase {other}"),
         }
         println!("  (load average now {})", loadavg());
+    }
+}
+
+fn start_node(binary: &str, domain: u16, args: &[String]) -> NodeProcess {
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    NodeProcess::start(binary, domain, &args)
+}
+
+fn stop_node(node: &mut NodeProcess) {
+    if node.stop(Duration::from_secs(5)).is_none() {
+        eprintln!("a node had to be killed; its log:\n{}", node.log());
     }
 }
