@@ -1,9 +1,9 @@
 //! Turning a rosbag2 bag of a run — live over DDS (`launch_scripts/record.py`) or offline
 //! (`farc_offline run --bag`) — into the paper's metrics and figures.
 //!
-//! What is read, by topic (names as in `msgs::topics`; the controller's namespace can be
-//! changed):
-//! * `<controller>/tracking_error` and `<controller>/reference` (required): joint errors
+//! What is read, by topic (names from `msgs::topics`; the reference and tracking-error
+//! topics can be renamed, for a remapped or namespaced controller):
+//! * `/farc_controller/tracking_error` and `/farc_controller/reference` (required): joint errors
 //!   e = q_ref − q and the reference, paired by header stamp; q = q_ref − e is the state the
 //!   controller used. Task-space error = ‖FK(q_ref) − FK(q)‖ with the arm's link lengths.
 //! * `/effort_controller/commands` (required): the torques, for the peaks per phase and
@@ -28,7 +28,7 @@ use std::path::Path;
 
 use msgs::topics::{
     BaseOdometryTopic, DiagnosticsTopic, EffortCommandsTopic, JointStatesTopic, PARAMETER_EVENTS,
-    Topic,
+    ReferenceTopic, Topic, TrackingErrorTopic,
 };
 use msgs::{
     DiagnosticArray, Float64MultiArray, JointState, Odometry, ParameterEvent, RosMessage, from_cdr,
@@ -43,8 +43,10 @@ use crate::runner::Row;
 /// What the analysis needs to know besides the bag.
 #[derive(Debug, Clone)]
 pub struct Options {
-    /// Controller node namespace + name, e.g. `/farc_controller`.
-    pub controller: String,
+    /// The controller's reference topic (default `msgs::topics::REFERENCE`).
+    pub reference_topic: String,
+    /// The controller's tracking-error topic (default `msgs::topics::TRACKING_ERROR`).
+    pub error_topic: String,
     /// Plant node, e.g. `/plant_sim` (its `gravity_mode` events mark the phases).
     pub plant: String,
     /// Joint names in the order of the figures and tables; empty = as in the messages.
@@ -58,7 +60,8 @@ pub struct Options {
 impl Default for Options {
     fn default() -> Self {
         Options {
-            controller: "/farc_controller".into(),
+            reference_topic: ReferenceTopic::NAME.into(),
+            error_topic: TrackingErrorTopic::NAME.into(),
             plant: "/plant_sim".into(),
             joints: Vec::new(),
             arm: ArmParams::paper(),
@@ -245,10 +248,9 @@ struct Decoded {
 }
 
 fn decode_all(bag: &Bag, opts: &Options) -> Result<Decoded, AnalysisError> {
-    let name = |s: &str| format!("{}/{}", opts.controller.trim_end_matches('/'), s);
-    let (err_topic, ref_topic) = (name("tracking_error"), name("reference"));
-    let idx_err = expect_type::<JointState>(bag, &err_topic)?;
-    let idx_ref = expect_type::<JointState>(bag, &ref_topic)?;
+    let (err_topic, ref_topic) = (&opts.error_topic, &opts.reference_topic);
+    let idx_err = expect_type::<JointState>(bag, err_topic)?;
+    let idx_ref = expect_type::<JointState>(bag, ref_topic)?;
     let idx_cmd = expect_type::<Float64MultiArray>(bag, EffortCommandsTopic::NAME)?;
     let idx_odom = expect_type::<Odometry>(bag, BaseOdometryTopic::NAME)?;
     let idx_diag = expect_type::<DiagnosticArray>(bag, DiagnosticsTopic::NAME)?;

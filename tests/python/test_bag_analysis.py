@@ -135,8 +135,7 @@ def test_sqlite3_copy_by_rosbags_gives_the_same_metrics(tools, tmp_path):
     a, b = analyse(tools, bag, tmp_path), analyse(tools, copy, tmp_path)
     assert (a["storage"], b["storage"]) == ("mcap", "sqlite3")
     assert a["phases"] == b["phases"] and a["switches"] == b["switches"] == [[1.0, "space"]]
-    strip = lambda r: [{k: v for k, v in t.items()} for t in r["topics"]]  # noqa: E731
-    assert strip(a) == strip(b)
+    assert a["topics"] == b["topics"]  # counts, rates and gaps too
     assert a["phases"][0]["settled"]["samples"] == 0  # 1 s phase, 2 s skip
     assert a["phases"][1]["all"]["samples"] == 100
 

@@ -51,9 +51,13 @@ enum Command {
         /// Seconds at the start of each phase left out of its settled metrics.
         #[arg(long, default_value_t = 2.0)]
         skip: f64,
-        /// Controller node (its reference and tracking_error topics are read).
-        #[arg(long, default_value = "/farc_controller")]
-        controller: String,
+        /// The controller's reference topic, if remapped [default: /farc_controller/reference].
+        #[arg(long)]
+        reference_topic: Option<String>,
+        /// The controller's tracking-error topic, if remapped
+        /// [default: /farc_controller/tracking_error].
+        #[arg(long)]
+        error_topic: Option<String>,
         /// Plant node (its gravity_mode parameter events mark the phases).
         #[arg(long, default_value = "/plant_sim")]
         plant: String,
@@ -210,7 +214,8 @@ fn run() -> Result<()> {
             out,
             json,
             skip,
-            controller,
+            reference_topic,
+            error_topic,
             plant,
             joints,
             arm,
@@ -227,8 +232,10 @@ fn run() -> Result<()> {
             if !(skip.is_finite() && skip >= 0.0) {
                 bail!("--skip must be a finite number of seconds >= 0, got {skip}");
             }
+            let defaults = Options::default();
             let opts = Options {
-                controller,
+                reference_topic: reference_topic.unwrap_or(defaults.reference_topic),
+                error_topic: error_topic.unwrap_or(defaults.error_topic),
                 plant,
                 joints,
                 arm,
