@@ -10,11 +10,13 @@
 //! - [`joints`]: JointState matched by joint name, command checks, throttled warnings.
 //! - [`topic`]: publishers and subscriptions of the project's topics with their QoS.
 //! - [`timing`]: absolute-deadline loop timer with overrun and periodicity statistics.
+//! - [`sched`]: where a late iteration's time went (on CPU, run queue, blocked, taken outside).
 
 pub mod args;
 pub mod bootstrap;
 pub mod discovery;
 pub mod joints;
 pub mod params;
+pub mod sched;
 pub mod timing;
 pub mod topic;

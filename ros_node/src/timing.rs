@@ -10,11 +10,17 @@
 //! fixed-size [`Histogram`]s of the period error, the execution time and the wake-up latency
 //! since start ([`LoopHistograms`]): percentiles (median, p99, p99.9) of a whole run without
 //! storing samples and without allocating in the loop.
+//!
+//! With [`LoopTimer::attribute_stalls`], every wait also samples the thread's scheduling
+//! counters ([`crate::sched`]), and each interval that caused an overrun is decomposed into
+//! time on the CPU, in the run queue, blocked and taken outside the guest ([`StallTotals`]).
 
 use std::time::{Duration, Instant};
 
+use crate::sched::{SchedSample, Stall, StallTotals, ThreadSched};
+
 /// Absolute-deadline loop clock.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct LoopTimer {
     period: Duration,
     next: Instant,
@@ -25,6 +31,11 @@ pub struct LoopTimer {
     pub stats: LoopStats,
     /// Cumulative distributions since start (not reset with `stats`).
     pub hist: LoopHistograms,
+    /// Overrun intervals decomposed, since start (empty unless [`Self::attribute_stalls`]).
+    pub stalls: StallTotals,
+    sched: Option<ThreadSched>,
+    /// The counters at the last `wait` entry, when it was, and the sleep planned after it.
+    last_sample: Option<(SchedSample, Instant, Duration, u64)>,
 }
 
 /// What one wait returned.
@@ -50,7 +61,24 @@ impl LoopTimer {
             overruns: 0,
             stats: LoopStats::new(period),
             hist: LoopHistograms::new(period),
+            stalls: StallTotals::default(),
+            sched: None,
+            last_sample: None,
         }
+    }
+
+    /// Decompose every overrun into where its time went (on the calling thread, which must
+    /// be the loop's thread). Returns whether the kernel offers the counters; without them
+    /// the timer runs as before and `stalls` stays empty.
+    pub fn attribute_stalls(&mut self) -> std::io::Result<()> {
+        self.sched = Some(ThreadSched::open()?);
+        self.last_sample = None;
+        Ok(())
+    }
+
+    /// Whether stalls are being attributed.
+    pub fn attributes_stalls(&self) -> bool {
+        self.sched.is_some()
     }
 
     pub fn period(&self) -> Duration {
@@ -66,6 +94,8 @@ impl LoopTimer {
         self.last_wake = None;
         self.stats = LoopStats::new(period);
         self.hist = LoopHistograms::new(period);
+        self.stalls = StallTotals::default();
+        self.last_sample = None;
     }
 
     /// Wait for the next deadline. If the previous iteration ran past one or more deadlines,
@@ -73,8 +103,19 @@ impl LoopTimer {
     /// deadline still ahead. Returns `None` as soon as `stop()` is true.
     pub fn wait(&mut self, stop: impl Fn() -> bool) -> Option<Tick> {
         let now = Instant::now();
+        let sample = self.sched.as_mut().and_then(ThreadSched::sample);
         let mut skipped = 0;
         if now > self.next {
+            if let (Some(after), Some((before, at, planned, sleeps))) = (sample, self.last_sample) {
+                self.stalls.add(&Stall::between(
+                    &before,
+                    &after,
+                    now - at,
+                    now - self.next,
+                    planned,
+                    sleeps,
+                ));
+            }
             // Late: the deadline passed while the last iteration ran. Skip to the first
             // deadline still ahead, on the same grid (controller_manager: ceil(late/period)).
             let late = (now - self.next).as_nanos();
@@ -84,6 +125,10 @@ impl LoopTimer {
             self.overruns += skipped;
         }
         let deadline = self.next;
+        let planned_sleep = deadline
+            .checked_sub(self.spin_margin)
+            .map_or(Duration::ZERO, |t| t.saturating_duration_since(now));
+        let mut sleeps = 0;
         // Sleep in chunks so a stop request is honoured within ~10 ms.
         loop {
             if stop() {
@@ -95,7 +140,9 @@ impl LoopTimer {
             }
             let remaining = deadline - now - self.spin_margin;
             std::thread::sleep(remaining.min(Duration::from_millis(10)));
+            sleeps += 1;
         }
+        self.last_sample = sample.map(|s| (s, now, planned_sleep, sleeps));
         while Instant::now() < deadline {
             std::hint::spin_loop();
         }
@@ -451,6 +498,50 @@ mod tests {
             "still on the grid"
         );
         assert_eq!(periods as u64, b.skipped + 1);
+    }
+
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn overruns_are_attributed_to_running_or_to_blocking() {
+        use crate::sched::StallCause::*;
+        let ms = Duration::from_millis;
+        let period = ms(2);
+        let mut t = LoopTimer::new(period, Duration::ZERO);
+        assert!(!t.attributes_stalls());
+        t.attribute_stalls().expect("Linux with /proc");
+        t.wait(|| false).unwrap();
+        // An iteration that computes for 10 ms: the stall is time on a CPU, or waiting for
+        // one, or (in a virtual machine) taken by the host while it ran, never blocked.
+        let spin = Instant::now();
+        while spin.elapsed() < ms(10) {
+            std::hint::spin_loop();
+        }
+        t.wait(|| false).unwrap();
+        assert_eq!(t.stalls.count, 1, "{:?}", t.stalls);
+        assert_eq!(t.stalls.stalls(Blocked), 0, "{:?}", t.stalls);
+        assert_eq!(t.stalls.time(Blocked), Duration::ZERO, "{:?}", t.stalls);
+        assert!(
+            t.stalls.time(OnCpu) + t.stalls.time(Runqueue) + t.stalls.time(Unscheduled) >= ms(9),
+            "{:?}",
+            t.stalls
+        );
+        assert!(t.stalls.time(OnCpu) >= ms(1), "{:?}", t.stalls);
+        assert!(t.stalls.max_late_ns >= 7_000_000, "{:?}", t.stalls);
+        // An iteration that blocks for 10 ms (a sleep the timer did not plan): blocked.
+        std::thread::sleep(ms(10));
+        t.wait(|| false).unwrap();
+        assert_eq!(t.stalls.count, 2, "{:?}", t.stalls);
+        assert_eq!(t.stalls.stalls(Blocked), 1, "{:?}", t.stalls);
+        assert!(t.stalls.time(Blocked) >= ms(5), "{:?}", t.stalls);
+        // Only overruns count: on-time iterations add nothing (a loaded machine may still
+        // make one of these late; then it is a stall too).
+        let (overruns, stalls) = (t.overruns, t.stalls.count);
+        for _ in 0..3 {
+            t.wait(|| false).unwrap();
+        }
+        let new_stalls = t.stalls.count - stalls;
+        assert!(new_stalls <= t.overruns - overruns);
+        assert_eq!(new_stalls == 0, t.overruns == overruns);
     }
 
     #[test]

@@ -177,3 +177,32 @@ fn one_loop_iteration_allocates_nothing_on_our_side() {
         "unexpectedly many DDS allocations per publish: {cmax}"
     );
 }
+
+/// The loop's wait with stall attribution on (the controller's default): sampling the
+/// scheduler counters at every wait and decomposing overruns allocates nothing.
+#[test]
+fn the_wait_and_its_stall_attribution_allocate_nothing() {
+    let period = Duration::from_micros(200);
+    let mut timer = LoopTimer::new(period, Duration::from_micros(50));
+    timer.attribute_stalls().expect("Linux with /proc");
+    let mut total = 0;
+    for k in 0..300 {
+        total += allocations_in(|| {
+            let tick = timer.wait(|| false).unwrap();
+            timer.end_iteration(&tick);
+        });
+        if k % 20 == 0 {
+            // A late iteration: the next wait decomposes a stall.
+            let t = Instant::now();
+            while t.elapsed() < Duration::from_micros(700) {
+                std::hint::spin_loop();
+            }
+        }
+    }
+    assert!(timer.stalls.count >= 10, "{:?}", timer.stalls);
+    assert_eq!(
+        total, 0,
+        "300 waits with {} stalls allocated {total} times",
+        timer.stalls.count
+    );
+}

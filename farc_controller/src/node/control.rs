@@ -18,6 +18,7 @@ use futures::StreamExt;
 use msgs::{Clock, DiagnosticArray, DiagnosticStatus, Header, JointState, KeyValue, Time};
 use ros_node::joints::{JointStateMapper, MappedState, Throttle};
 use ros_node::params::{Changes, ParameterStore};
+use ros_node::sched::{StallCause, StallTotals};
 use ros_node::timing::{LoopHistograms, LoopStats, LoopTimer, Summary, Tick};
 use ros2_client::{Publisher, Subscription};
 use tokio::sync::mpsc::UnboundedReceiver;
@@ -182,6 +183,8 @@ pub struct DiagSnapshot {
     run_exec: Summary,
     run_wake: Summary,
     run_outside_band: u64,
+    /// Overruns decomposed (wall-clock timer only, where the kernel offers the counters).
+    run_stalls: Option<StallTotals>,
     overruns: u64,
     new_overruns: u64,
     new_drops: u64,
@@ -428,6 +431,9 @@ pub fn diagnostics_message(
         KeyValue::new("run_wake_latency_p999_us", ins_us(snap.run_wake.p999_ns)),
         KeyValue::new("run_wake_latency_max_us", ins_us(snap.run_wake.max_ns)),
         KeyValue::new("stale_periods", snap.stale_periods.to_string()),
+    ];
+    status.values.extend(stall_keys(snap.run_stalls.as_ref()));
+    status.values.extend([
         KeyValue::new(
             "states_accepted",
             c.accepted.load(Ordering::Relaxed).to_string(),
@@ -457,11 +463,38 @@ pub fn diagnostics_message(
             "farc_adaptive_max",
             format!("{:.6}", snap.farc_adaptive_max),
         ),
-    ];
+    ]);
     DiagnosticArray {
         header: Header::new(Time::from_nanos(snap.stamp_ns), ""),
         status: vec![status],
     }
+}
+
+/// `run_stall*` keys: the overruns since start decomposed by [`ros_node::sched`]:
+/// `run_stalls` (intervals that caused an overrun), `run_stall_max_late_us`, and per cause
+/// (`on_cpu`, `runqueue`, `blocked`, `unscheduled`) the number of stalls it dominated
+/// (`run_stalls_<cause>`) and its time summed over all stalls (`run_stall_<cause>_ms`).
+/// `n/a` where not attributed (`trigger = state`, simulated time, no kernel counters).
+fn stall_keys(stalls: Option<&StallTotals>) -> Vec<KeyValue> {
+    let value = |f: &dyn Fn(&StallTotals) -> String| stalls.map_or_else(|| "n/a".into(), f);
+    let mut keys = vec![
+        KeyValue::new("run_stalls", value(&|s| s.count.to_string())),
+        KeyValue::new(
+            "run_stall_max_late_us",
+            value(&|s| format!("{:.1}", s.max_late_ns as f64 * 1e-3)),
+        ),
+    ];
+    for c in StallCause::ALL {
+        keys.push(KeyValue::new(
+            format!("run_stalls_{}", c.as_str()),
+            value(&|s| s.stalls(c).to_string()),
+        ));
+        keys.push(KeyValue::new(
+            format!("run_stall_{}_ms", c.as_str()),
+            value(&|s| format!("{:.3}", s.time(c).as_secs_f64() * 1e3)),
+        ));
+    }
+    keys
 }
 
 impl ControlLoop {
@@ -673,6 +706,7 @@ impl ControlLoop {
         stats: &mut LoopStats,
         hist: &LoopHistograms,
         overruns: u64,
+        stalls: Option<&StallTotals>,
         state_age: Option<Duration>,
     ) {
         let now = Instant::now();
@@ -699,6 +733,7 @@ impl ControlLoop {
             run_exec: hist.exec.summary(),
             run_wake: hist.wake.summary(),
             run_outside_band: hist.periods_outside_band(),
+            run_stalls: stalls.copied(),
             overruns,
             new_overruns,
             new_drops,
@@ -728,6 +763,9 @@ impl ControlLoop {
             period,
             Duration::from_micros(u64::from(self.cfg.spin_margin_us)),
         );
+        if let Err(e) = timer.attribute_stalls() {
+            log::info!("overruns will not be attributed (no per-thread scheduler counters: {e})");
+        }
         while let Some(tick) = timer.wait(|| stop.load(Ordering::SeqCst)) {
             let monitor = self.wall_compute(&tick, &mut timer, &mut changes, store);
             self.wall_send(monitor);
@@ -773,7 +811,15 @@ impl ControlLoop {
         let now_ns = wall_ns();
         self.prepare(now_ns, monitor);
         let overruns = timer.overruns;
-        self.diagnostics(now_ns, &mut timer.stats, &timer.hist, overruns, age);
+        let stalls = timer.attributes_stalls().then_some(timer.stalls);
+        self.diagnostics(
+            now_ns,
+            &mut timer.stats,
+            &timer.hist,
+            overruns,
+            stalls.as_ref(),
+            age,
+        );
         monitor
     }
 
@@ -843,7 +889,7 @@ impl ControlLoop {
                 }
                 _ => {}
             }
-            self.diagnostics(wall_ns(), &mut stats, &hist, 0, age);
+            self.diagnostics(wall_ns(), &mut stats, &hist, 0, None, age);
         }
         self.publish_zero_final();
         Ok(())
@@ -898,7 +944,7 @@ impl ControlLoop {
                 let exec = started.elapsed();
                 stats.add_exec(exec);
                 hist.exec.add(exec.as_nanos() as i64);
-                self.diagnostics(stamp, &mut stats, &hist, 0, None);
+                self.diagnostics(stamp, &mut stats, &hist, 0, None, None);
                 continue;
             }
             // The clock has passed a deadline without a fresh state: zero torque.
@@ -918,11 +964,46 @@ impl ControlLoop {
                     self.publish(deadline, monitor);
                     next_deadline =
                         Some(deadline + period_ns * (1 + (clock - deadline) / period_ns));
-                    self.diagnostics(clock, &mut stats, &hist, 0, None);
+                    self.diagnostics(clock, &mut stats, &hist, 0, None, None);
                 }
             }
         }
         self.publish_zero_final();
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stall_keys_report_each_cause_or_na() {
+        let keys = |s: Option<&StallTotals>| -> Vec<(String, String)> {
+            stall_keys(s)
+                .into_iter()
+                .map(|kv| (kv.key, kv.value))
+                .collect()
+        };
+        let na = keys(None);
+        assert_eq!(na.len(), 10);
+        assert!(na.iter().all(|(_, v)| v == "n/a"), "{na:?}");
+        let totals = StallTotals {
+            count: 5,
+            by_cause: [1, 0, 3, 1],
+            ns_by_part: [2_500_000, 0, 40_000_000, 1_234_567],
+            max_late_ns: 12_345_678,
+        };
+        let got = keys(Some(&totals));
+        let get = |k: &str| got.iter().find(|(key, _)| key == k).unwrap().1.as_str();
+        assert_eq!(get("run_stalls"), "5");
+        assert_eq!(get("run_stall_max_late_us"), "12345.7");
+        assert_eq!(get("run_stalls_on_cpu"), "1");
+        assert_eq!(get("run_stalls_runqueue"), "0");
+        assert_eq!(get("run_stalls_blocked"), "3");
+        assert_eq!(get("run_stalls_unscheduled"), "1");
+        assert_eq!(get("run_stall_on_cpu_ms"), "2.500");
+        assert_eq!(get("run_stall_blocked_ms"), "40.000");
+        assert_eq!(get("run_stall_unscheduled_ms"), "1.235");
     }
 }

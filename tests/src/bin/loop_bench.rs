@@ -7,6 +7,11 @@
 //!   cumulative histograms (`run_*` keys of its `/diagnostics`, since its start), overruns,
 //!   CPU use of each node over the run (utime + stime from `/proc`) and resident memory
 //!   (`VmRSS`) sampled every `--rss-every` seconds.
+//!   Overruns are decomposed by the controller (`run_stall*` keys, `ros_node::sched`: on
+//!   CPU, run queue, blocked, unscheduled), and the host's steal time over the run is read
+//!   from `/proc/stat`.
+//! - `bare`: the same loop timer in a thread of the bench, no DDS and no work: what the
+//!   machine alone does to the loop (same decomposition; `FARC_RT_PRIORITY` applies to it).
 //! - `timer`, `state`: state-to-command latency. The bench plays the plant: it publishes
 //!   `/joint_states` at `--rate` Hz, each state `k` tagged by `q = k * 1e-7 rad`; the
 //!   controller runs the PD law with a zero reference and no gravity term, so the command
@@ -68,6 +73,29 @@ fn rss_kib(pid: u32) -> u64 {
         .find_map(|l| l.strip_prefix("VmRSS:"))
         .and_then(|v| v.split_whitespace().next()?.parse().ok())
         .unwrap_or(0)
+}
+
+/// Time stolen from this virtual machine by its host, over all CPUs [s] (`steal` of the
+/// `cpu` line of `/proc/stat`, in USER_HZ ticks: 10 ms resolution).
+fn steal_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/stat").unwrap_or_default();
+    let ticks = stat
+        .lines()
+        .find(|l| l.starts_with("cpu "))
+        .and_then(|l| l.split_whitespace().nth(8)?.parse::<f64>().ok())
+        .unwrap_or(f64::NAN);
+    // SAFETY: sysconf has no preconditions.
+    ticks / unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64
+}
+
+fn print_steal(s0: f64, wall: f64) {
+    let stolen = steal_seconds() - s0;
+    println!(
+        "  steal time (host took the virtual CPUs, /proc/stat, both CPUs): {:.0} ms in {wall:.0} s ({:.3} % of the CPU time)",
+        stolen * 1e3,
+        100.0 * stolen
+            / (wall * std::thread::available_parallelism().map_or(1, |n| n.get()) as f64)
+    );
 }
 
 fn loadavg() -> String {
@@ -147,6 +175,122 @@ fn print_loop_stats(d: &HashMap<String, String>) {
         g("run_wake_latency_p99_us"),
         g("run_wake_latency_max_us"),
     );
+    println!(
+        "  stalls (intervals that caused overruns, ros_node::sched): {}, latest end {} us past a deadline; by largest part: on CPU {}, run queue {}, blocked {}, unscheduled {}; time summed over them: on CPU {} ms, run queue {} ms, blocked {} ms, unscheduled {} ms",
+        g("run_stalls"),
+        g("run_stall_max_late_us"),
+        g("run_stalls_on_cpu"),
+        g("run_stalls_runqueue"),
+        g("run_stalls_blocked"),
+        g("run_stalls_unscheduled"),
+        g("run_stall_on_cpu_ms"),
+        g("run_stall_runqueue_ms"),
+        g("run_stall_blocked_ms"),
+        g("run_stall_unscheduled_ms"),
+    );
+}
+
+/// `FARC_RT_PRIORITY=N` (the controller's variable) gives the bare loop `SCHED_FIFO` N too,
+/// so that the two compare under the same scheduling.
+fn set_fifo_from_env() {
+    let Some(prio) = std::env::var("FARC_RT_PRIORITY")
+        .ok()
+        .and_then(|v| v.trim().parse::<i32>().ok())
+        .filter(|&p| p > 0)
+    else {
+        return;
+    };
+    let param = libc::sched_param {
+        sched_priority: prio.min(99),
+    };
+    // SAFETY: pthread_self is always valid; param is a valid sched_param.
+    let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
+    if rc == 0 {
+        println!("  (bare loop: SCHED_FIFO {})", param.sched_priority);
+    } else {
+        println!("  (bare loop: SCHED_FIFO refused, rc {rc}; normal scheduling)");
+    }
+}
+
+/// `bare`: the controller's loop timer (`ros_node::timing::LoopTimer`, the default 50 µs
+/// spin margin, stall attribution on) in a thread of this process, with no DDS and no work:
+/// what the machine alone does to a 1 kHz loop, for comparison with `closed`. With
+/// `FARC_RT_PRIORITY` set, the bare loop runs `SCHED_FIFO` at that priority too.
+fn phase_bare(opts: &Opts) {
+    use ros_node::sched::{StallCause, ThreadSched};
+    use ros_node::timing::LoopTimer;
+    let period = Duration::from_secs_f64(1.0 / opts.rate);
+    let seconds = opts.seconds;
+    let s0 = steal_seconds();
+    let t0 = Instant::now();
+    let (timer, cost_ns) = std::thread::spawn(move || {
+        set_fifo_from_env();
+        // What one sample of the counters costs (median of 10 000).
+        let mut sched = ThreadSched::open().expect("per-thread scheduler counters");
+        let mut costs: Vec<u64> = (0..10_000)
+            .map(|_| {
+                let t = Instant::now();
+                std::hint::black_box(sched.sample());
+                t.elapsed().as_nanos() as u64
+            })
+            .collect();
+        costs.sort_unstable();
+        let mut timer = LoopTimer::new(period, Duration::from_micros(50));
+        timer
+            .attribute_stalls()
+            .expect("per-thread scheduler counters");
+        let start = Instant::now();
+        let warm = Duration::from_secs_f64(WARMUP_S);
+        let mut warmed = false;
+        while let Some(tick) = timer.wait(|| start.elapsed().as_secs_f64() > WARMUP_S + seconds) {
+            if !warmed && start.elapsed() > warm {
+                // Start the statistics after the warm-up, as the others' measured window.
+                timer.set_period(period); // also clears the histograms and the stalls
+                warmed = true;
+                continue;
+            }
+            timer.end_iteration(&tick);
+        }
+        (timer, costs[costs.len() / 2])
+    })
+    .join()
+    .expect("bare loop thread");
+    let wall = t0.elapsed().as_secs_f64() - WARMUP_S;
+    let pe = timer.hist.period_err.summary();
+    let wake = timer.hist.wake.summary();
+    let us = |ns: i64| ns as f64 * 1e-3;
+    let st = &timer.stalls;
+    println!(
+        "bare: the loop timer alone (no DDS, no work), {} Hz, {seconds} s after {WARMUP_S} s warm-up:",
+        opts.rate
+    );
+    println!(
+        "  {} periods: period error median {:.0} us, p99 {:.0} us, p99.9 {:.0} us, max {:.0} us; overruns {}; outside [0.65, 1.6) x period: {}; wake-up latency median {:.1} us, p99 {:.1} us",
+        pe.count,
+        us(pe.p50_ns),
+        us(pe.p99_ns),
+        us(pe.p999_ns),
+        us(pe.max_ns),
+        timer.overruns,
+        timer.hist.periods_outside_band(),
+        us(wake.p50_ns),
+        us(wake.p99_ns),
+    );
+    let ms = |c: StallCause| st.time(c).as_secs_f64() * 1e3;
+    println!(
+        "  stalls: {}, latest end {:.0} us past a deadline; by largest part: on CPU {}, run queue {}, blocked {}, unscheduled {}; time summed over them: on CPU {:.3} ms, run queue {:.3} ms, blocked {:.3} ms, unscheduled {:.3} ms; one sample of the counters costs {cost_ns} ns (median)",
+        st.count,
+        st.max_late_ns as f64 * 1e-3,
+        st.stalls(StallCause::OnCpu),
+        st.stalls(StallCause::Runqueue),
+        st.stalls(StallCause::Blocked),
+        st.stalls(StallCause::Unscheduled),
+        ms(StallCause::OnCpu),
+        ms(StallCause::Runqueue),
+        ms(StallCause::Blocked),
+        ms(StallCause::Unscheduled),
+    );
+    print_steal(s0, wall + WARMUP_S);
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -198,6 +342,7 @@ fn phase_closed(opts: &Opts) {
     let mut ctrl = start_node("farc_controller", domain, &ctrl_args(&[], opts));
     std::thread::sleep(Duration::from_secs_f64(WARMUP_S));
     let t0 = Instant::now();
+    let s0 = steal_seconds();
     let (c0, p0) = (cpu_seconds(ctrl.pid()), cpu_seconds(plant.pid()));
     let mut rss = vec![(0.0, rss_kib(ctrl.pid()), rss_kib(plant.pid()))];
     while t0.elapsed().as_secs_f64() < opts.seconds {
@@ -226,6 +371,7 @@ fn phase_closed(opts: &Opts) {
         100.0 * (c1 - c0) / wall,
         100.0 * (p1 - p0) / wall
     );
+    print_steal(s0, wall);
     let first = rss[0];
     let last = *rss.last().unwrap();
     let max_c = rss.iter().map(|r| r.1).max().unwrap();
@@ -448,7 +594,7 @@ fn main() {
             "--phases" => phases = v,
             "--label" => label = v,
             other => panic!(
-                "unknown argument {other} (--seconds S --rate HZ --phases closed,timer,state,rclpy --rss-every S --ctrl name:=value --label TEXT)"
+                "unknown argument {other} (--seconds S --rate HZ --phases bare,closed,timer,state,rclpy --rss-every S --ctrl name:=value --label TEXT)"
             ),
         }
         i += 2;
@@ -463,6 +609,7 @@ fn main() {
     for phase in phases.split(',') {
         match phase {
             "closed" => phase_closed(&opts),
+            "bare" => phase_bare(&opts),
             "timer" | "state" => phase_latency(&opts, phase),
             "rclpy" => phase_rclpy(&opts),
             other => panic!("unknown phase {other}"),
