@@ -8,6 +8,7 @@
 //! - [`params`]: declared parameters with descriptors, served over the `rcl_interfaces`
 //!   services.
 //! - [`joints`]: JointState matched by joint name, command checks, throttled warnings.
+//! - [`memory`]: resident memory and heap bytes in use, for `/diagnostics`.
 //! - [`topic`]: publishers and subscriptions of the project's topics with their QoS.
 //! - [`timing`]: absolute-deadline loop timer with overrun and periodicity statistics.
 //! - [`sched`]: where a late iteration's time went (on CPU, run queue, blocked, taken outside).
@@ -16,6 +17,7 @@ pub mod args;
 pub mod bootstrap;
 pub mod discovery;
 pub mod joints;
+pub mod memory;
 pub mod params;
 pub mod sched;
 pub mod timing;

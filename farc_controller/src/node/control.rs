@@ -312,7 +312,11 @@ fn diagnostics_thread(
     hardware_id: String,
 ) {
     while let Ok(snap) = rx.recv() {
-        let msg = diagnostics_message(&snap, &counters, &hardware_id);
+        let mut msg = diagnostics_message(&snap, &counters, &hardware_id);
+        // The process's memory, measured here and not in the loop (mallinfo2 takes locks).
+        msg.status[0]
+            .values
+            .extend(ros_node::memory::MemoryUse::now().keys());
         if publisher.publish(msg).is_err() {
             log::debug!("diagnostics not published (send window full)");
         }

@@ -342,6 +342,9 @@ impl Sim {
             KeyValue::new("overruns", self.overruns.to_string()),
             KeyValue::new("mode_switches", self.mode_switches.to_string()),
         ];
+        status
+            .values
+            .extend(ros_node::memory::MemoryUse::now().keys());
         let msg = DiagnosticArray {
             header: Header::new(self.stamp(), ""),
             status: vec![status],

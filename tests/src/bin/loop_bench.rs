@@ -118,11 +118,17 @@ fn watch_diagnostics(node: &mut ros2_client::Node) -> Arc<Mutex<HashMap<String, 
             while let Some(item) = stream.next().await {
                 let Ok((msg, _)) = item else { continue };
                 for st in &msg.status {
-                    if st.name.ends_with("control loop") {
-                        let mut map = l.lock().unwrap();
-                        for kv in &st.values {
-                            map.insert(kv.key.clone(), kv.value.clone());
-                        }
+                    // The controller's keys as they are, the plant's prefixed `plant/`.
+                    let prefix = if st.name.ends_with("control loop") {
+                        ""
+                    } else if st.name.ends_with("simulation") {
+                        "plant/"
+                    } else {
+                        continue;
+                    };
+                    let mut map = l.lock().unwrap();
+                    for kv in &st.values {
+                        map.insert(format!("{prefix}{}", kv.key), kv.value.clone());
                     }
                 }
             }
@@ -344,7 +350,14 @@ fn phase_closed(opts: &Opts) {
     let t0 = Instant::now();
     let s0 = steal_seconds();
     let (c0, p0) = (cpu_seconds(ctrl.pid()), cpu_seconds(plant.pid()));
+    // Heap bytes in use, as each node's allocator counts them (its last /diagnostics).
+    let heap = || {
+        let d = diag.lock().unwrap();
+        let g = |k: &str| d.get(k).cloned().unwrap_or_else(|| "?".into());
+        (g("heap_in_use_kib"), g("plant/heap_in_use_kib"))
+    };
     let mut rss = vec![(0.0, rss_kib(ctrl.pid()), rss_kib(plant.pid()))];
+    let mut heaps = vec![heap()];
     while t0.elapsed().as_secs_f64() < opts.seconds {
         let left = opts.seconds - t0.elapsed().as_secs_f64();
         std::thread::sleep(Duration::from_secs_f64(left.min(opts.rss_every)));
@@ -353,6 +366,7 @@ fn phase_closed(opts: &Opts) {
             rss_kib(ctrl.pid()),
             rss_kib(plant.pid()),
         ));
+        heaps.push(heap());
     }
     let wall = t0.elapsed().as_secs_f64();
     let (c1, p1) = (cpu_seconds(ctrl.pid()), cpu_seconds(plant.pid()));
@@ -384,6 +398,14 @@ fn phase_closed(opts: &Opts) {
         "  RSS series (s: controller, plant): {}",
         rss.iter()
             .map(|(t, c, p)| format!("{t:.0}: {c}, {p}"))
+            .collect::<Vec<_>>()
+            .join("; ")
+    );
+    println!(
+        "  heap in use [KiB] (mallinfo2, from /diagnostics, same instants; controller, plant): {}",
+        rss.iter()
+            .zip(&heaps)
+            .map(|((t, _, _), (c, p))| format!("{t:.0}: {c}, {p}"))
             .collect::<Vec<_>>()
             .join("; ")
     );
