@@ -35,6 +35,9 @@ use rosbag2::{BagError, BagMetadata, McapBagWriter, QosProfile, TopicId};
 
 use crate::runner::{Row, Scenario};
 
+// The nodes' defaults, written again here because this crate cannot see the nodes' configs
+// (they live in the binaries); the nodes' config tests check that they still agree.
+
 /// Periods between reference / tracking-error samples (the controller's `monitor_every`).
 pub const MONITOR_EVERY: u64 = 10;
 /// Periods between odometry / end-effector samples (the plant's `aux_every`).
@@ -43,7 +46,7 @@ pub const AUX_EVERY: u64 = 10;
 pub const DIAGNOSTICS_PERIOD_S: f64 = 1.0;
 
 /// The joint names of the nodes' defaults.
-fn joint_names(n: usize) -> Vec<String> {
+pub fn joint_names(n: usize) -> Vec<String> {
     (1..=n).map(|i| format!("joint{i}")).collect()
 }
 

@@ -451,6 +451,17 @@ mod tests {
     }
 
     #[test]
+    fn the_offline_bag_writes_these_defaults() {
+        let c = Config::from_source(&store(vec![])).unwrap();
+        assert_eq!(u64::from(c.monitor_every), closed_loop::bag::MONITOR_EVERY);
+        assert_eq!(
+            c.diagnostics_period_s,
+            closed_loop::bag::DIAGNOSTICS_PERIOD_S
+        );
+        assert_eq!(c.joints, closed_loop::bag::joint_names(2));
+    }
+
+    #[test]
     fn invalid_values_are_rejected_with_the_parameter_name() {
         let st = store(vec![]);
         let check = |name: &str, v: V| {

@@ -234,6 +234,18 @@ mod tests {
     use ros_node::params::accept_all;
 
     #[test]
+    fn the_offline_bag_writes_these_defaults() {
+        let store = ParameterStore::new(declarations(), vec![], &accept_all()).unwrap();
+        let c = Config::build(&store, &[]).unwrap();
+        assert_eq!(u64::from(c.aux_every), closed_loop::bag::AUX_EVERY);
+        assert_eq!(
+            c.diagnostics_period_s,
+            closed_loop::bag::DIAGNOSTICS_PERIOD_S
+        );
+        assert_eq!(c.joints, closed_loop::bag::joint_names(2));
+    }
+
+    #[test]
     fn defaults_and_rejections() {
         let store = ParameterStore::new(declarations(), vec![], &accept_all()).unwrap();
         let c = Config::build(&store, &[]).unwrap();
