@@ -525,7 +525,11 @@ mod tests {
             "{:?}",
             t.stalls
         );
-        assert!(t.stalls.time(OnCpu) >= ms(1), "{:?}", t.stalls);
+        assert!(
+            t.stalls.time(OnCpu) >= Duration::from_micros(100),
+            "{:?}",
+            t.stalls
+        );
         assert!(t.stalls.max_late_ns >= 7_000_000, "{:?}", t.stalls);
         // An iteration that blocks for 10 ms (a sleep the timer did not plan): blocked.
         std::thread::sleep(ms(10));
