@@ -124,6 +124,7 @@ pub fn parse_schedstat(line: &[u8]) -> Option<(u64, u64)> {
 
 /// Which part of a stall was largest.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(usize)]
 pub enum StallCause {
     /// The loop thread was running.
     OnCpu,
@@ -143,6 +144,11 @@ impl StallCause {
         StallCause::Blocked,
         StallCause::Unscheduled,
     ];
+
+    /// Position in [`StallCause::ALL`] and in [`StallTotals`]' arrays.
+    pub fn index(self) -> usize {
+        self as usize
+    }
 
     pub fn as_str(self) -> &'static str {
         match self {
@@ -199,13 +205,18 @@ impl Stall {
         }
     }
 
-    /// The largest part (ties: on CPU, then run queue, then off CPU).
-    pub fn cause(&self) -> StallCause {
-        let off = if self.extra_voluntary > 0 {
+    /// What the off-CPU time was: blocked (extra voluntary switches) or unscheduled.
+    pub fn off_cpu_cause(&self) -> StallCause {
+        if self.extra_voluntary > 0 {
             StallCause::Blocked
         } else {
             StallCause::Unscheduled
-        };
+        }
+    }
+
+    /// The largest part (ties: on CPU, then run queue, then off CPU).
+    pub fn cause(&self) -> StallCause {
+        let off = self.off_cpu_cause();
         if self.on_cpu_ns >= self.runqueue_ns && self.on_cpu_ns >= self.off_cpu_ns {
             StallCause::OnCpu
         } else if self.runqueue_ns >= self.off_cpu_ns {
@@ -232,28 +243,20 @@ pub struct StallTotals {
 
 impl StallTotals {
     pub fn add(&mut self, s: &Stall) {
-        let idx = |c: StallCause| StallCause::ALL.iter().position(|&x| x == c).unwrap_or(0);
         self.count += 1;
-        self.by_cause[idx(s.cause())] += 1;
-        self.ns_by_part[0] += s.on_cpu_ns;
-        self.ns_by_part[1] += s.runqueue_ns;
-        let off = if s.extra_voluntary > 0 {
-            StallCause::Blocked
-        } else {
-            StallCause::Unscheduled
-        };
-        self.ns_by_part[idx(off)] += s.off_cpu_ns;
+        self.by_cause[s.cause().index()] += 1;
+        self.ns_by_part[StallCause::OnCpu.index()] += s.on_cpu_ns;
+        self.ns_by_part[StallCause::Runqueue.index()] += s.runqueue_ns;
+        self.ns_by_part[s.off_cpu_cause().index()] += s.off_cpu_ns;
         self.max_late_ns = self.max_late_ns.max(s.late_ns);
     }
 
     pub fn stalls(&self, c: StallCause) -> u64 {
-        self.by_cause[StallCause::ALL.iter().position(|&x| x == c).unwrap_or(0)]
+        self.by_cause[c.index()]
     }
 
     pub fn time(&self, c: StallCause) -> Duration {
-        Duration::from_nanos(
-            self.ns_by_part[StallCause::ALL.iter().position(|&x| x == c).unwrap_or(0)],
-        )
+        Duration::from_nanos(self.ns_by_part[c.index()])
     }
 }
 
@@ -334,30 +337,21 @@ mod tests {
         let ms = Duration::from_millis;
         let before = sample(0, 0, 0, 0);
         let mut t = StallTotals::default();
-        t.add(&Stall::between(
-            &before,
-            &sample(4_000_000, 0, 1, 0),
-            ms(5),
-            ms(2),
-            ms(0),
-            1,
-        ));
-        t.add(&Stall::between(
-            &before,
-            &sample(0, 0, 3, 0),
-            ms(7),
-            ms(6),
-            ms(1),
-            1,
-        ));
-        t.add(&Stall::between(
-            &before,
-            &sample(0, 0, 1, 0),
-            ms(3),
-            ms(1),
-            ms(1),
-            1,
-        ));
+        // (after, wall, late, planned sleep), one planned nanosleep each.
+        for (after, wall, late, planned) in [
+            (sample(4_000_000, 0, 1, 0), 5, 2, 0),
+            (sample(0, 0, 3, 0), 7, 6, 1),
+            (sample(0, 0, 1, 0), 3, 1, 1),
+        ] {
+            t.add(&Stall::between(
+                &before,
+                &after,
+                ms(wall),
+                ms(late),
+                ms(planned),
+                1,
+            ));
+        }
         assert_eq!(t.count, 3);
         assert_eq!(t.stalls(StallCause::OnCpu), 1);
         assert_eq!(t.stalls(StallCause::Blocked), 1);
