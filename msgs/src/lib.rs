@@ -11,6 +11,8 @@
 //!   (4-byte encapsulation header + plain CDR body) without any middleware;
 //!   they agree with rclpy's `rclpy.serialization.serialize_message`
 //!   (see `msgs/examples/golden` and `tests/python/test_golden_cdr.py`).
+//! * [`fixed`] has allocation-free forms of the messages published every period,
+//!   which serialize to the same bytes ([`fixed::SameBytesAs`]).
 //! * [`topics`] declares every topic of the project with its message type and
 //!   QoS, each profile with its reason.
 //! * With the cargo feature `ros2`, [`ros2`] implements `ros2_client::Message`
@@ -26,6 +28,8 @@
 mod cdr;
 mod fixed_array;
 pub mod topics;
+
+pub mod fixed;
 
 pub mod builtin_interfaces;
 pub mod diagnostic_msgs;

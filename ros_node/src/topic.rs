@@ -42,9 +42,9 @@ where
 }
 
 /// A publisher on `T`'s topic (type name, writer QoS) of another Rust type `M` that
-/// serializes to the same CDR bytes as `T::Msg`: e.g. a fixed-size form of a message that
-/// is built without allocating. The caller proves the bytes equal (a CDR test).
-pub fn publisher_as<T: Topic, M: serde::Serialize>(
+/// serializes to the same CDR bytes as `T::Msg`: a fixed-size form of the message, built
+/// without allocating (`msgs::fixed`, where the bytes are tested equal).
+pub fn publisher_as<T: Topic, M: msgs::fixed::SameBytesAs<T::Msg>>(
     node: &mut Node,
     name: &str,
     never_block: bool,

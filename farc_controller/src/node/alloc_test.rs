@@ -25,8 +25,9 @@ use ros2_client::ParameterValue as V;
 use triple_buffer::triple_buffer;
 
 use crate::config::{Config, declarations};
-use crate::control::{ControlLoop, Counters, LoopIo, StateSample, diagnostics_message};
-use crate::wire::{CommandMsg, MonitorMsg};
+use crate::control::{
+    CommandMsg, ControlLoop, Counters, LoopIo, MonitorMsg, StateSample, diagnostics_message,
+};
 
 #[global_allocator]
 static GLOBAL: CountingAlloc = CountingAlloc;

@@ -2,7 +2,7 @@
 //!
 //! One iteration of the real-time loop allocates nothing on the heap on our side (test:
 //! `alloc_test.rs`): the state comes through a triple buffer, the law and the reference are
-//! allocation-free, the outgoing messages are the fixed-size forms of `wire.rs`, and the
+//! allocation-free, the outgoing messages are the fixed-size forms of `msgs::fixed`, and the
 //! once-a-period diagnostics are a plain snapshot handed to a diagnostics thread, which
 //! formats and publishes them. What the DDS write itself allocates inside RustDDS is
 //! measured there too (BENCHMARKS.md, "Allocations").
@@ -25,10 +25,15 @@ use tokio::sync::mpsc::UnboundedReceiver;
 use triple_buffer::{Input, Output, triple_buffer};
 
 use crate::config::{Config, ControllerKind, GravityMode, Trigger};
-use crate::wire::{CommandMsg, FixedSeq, MonitorMsg, Names};
 
 /// Most joints a node handles (fixed-size state buffers, no allocation per sample).
 pub const MAX_JOINTS: usize = 16;
+
+/// The command as published: `std_msgs/Float64MultiArray`, allocation-free.
+pub type CommandMsg = msgs::fixed::Float64MultiArrayFixed<MAX_JOINTS>;
+/// The reference and the tracking error as published: `sensor_msgs/JointState`,
+/// allocation-free.
+pub type MonitorMsg = msgs::fixed::JointStateFixed<MAX_JOINTS>;
 
 /// The subscriptions; they move into their tasks.
 pub struct Subs {
@@ -512,7 +517,7 @@ impl ControlLoop {
     ) -> Result<Self> {
         let n = cfg.joints.len();
         anyhow::ensure!(n <= MAX_JOINTS, "at most {MAX_JOINTS} joints");
-        let names = Names(cfg.joints.clone().into());
+        let names = msgs::fixed::SharedNames(cfg.joints.clone().into());
         Ok(ControlLoop {
             farc: FarcLaw::new(cfg.farc.clone())?,
             pd: PdController::new(cfg.pd.clone())?,
@@ -523,9 +528,7 @@ impl ControlLoop {
             q: vec![0.0; n],
             qd: vec![0.0; n],
             tau: vec![0.0; n],
-            command: CommandMsg {
-                data: FixedSeq::zeros(n),
-            },
+            command: CommandMsg::zeros(n),
             reference_msg: MonitorMsg::new(names.clone()),
             error_msg: MonitorMsg::new(names),
             diag_tx,

@@ -22,7 +22,6 @@ mod alloc_test;
 mod config;
 mod control;
 mod realtime;
-mod wire;
 
 use std::sync::Arc;
 
@@ -69,17 +68,20 @@ fn main() -> Result<()> {
         },
     };
     let io = control::Io {
-        command_pub: ros_node::topic::publisher_as::<topics::EffortCommandsTopic, wire::CommandMsg>(
+        command_pub: ros_node::topic::publisher_as::<
+            topics::EffortCommandsTopic,
+            control::CommandMsg,
+        >(
             &mut s.node,
             &s.ros.remap_topic(topics::EFFORT_COMMANDS),
             true,
         )?,
-        reference_pub: ros_node::topic::publisher_as::<topics::ReferenceTopic, wire::MonitorMsg>(
+        reference_pub: ros_node::topic::publisher_as::<topics::ReferenceTopic, control::MonitorMsg>(
             &mut s.node,
             &s.ros.remap_topic(topics::REFERENCE),
             true,
         )?,
-        error_pub: ros_node::topic::publisher_as::<topics::TrackingErrorTopic, wire::MonitorMsg>(
+        error_pub: ros_node::topic::publisher_as::<topics::TrackingErrorTopic, control::MonitorMsg>(
             &mut s.node,
             &s.ros.remap_topic(topics::TRACKING_ERROR),
             true,
