@@ -1,0 +1,58 @@
+"""The nodes' own measurements in ``/diagnostics``, read by rclpy as a monitoring tool would:
+
+* both nodes report their memory: ``rss_kib`` (resident set) and ``heap_in_use_kib`` /
+  ``heap_total_kib`` (the allocator's own count), integers with in-use <= total;
+* the controller with its fixed-rate timer decomposes its overruns (``run_stall*``): the
+  stalls by cause add up to ``run_stalls``, which never exceeds the overruns, and every
+  time is a non-negative number; with ``trigger:=state`` there is no timer, and the keys
+  say ``n/a`` instead of a number that would mean nothing.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from nodes import kv
+
+pytestmark = pytest.mark.usefixtures("loopback_discovery")
+
+CAUSES = ("on_cpu", "runqueue", "blocked", "unscheduled")
+
+
+def check_memory(d: dict[str, str]) -> None:
+    rss, in_use, total = int(d["rss_kib"]), int(d["heap_in_use_kib"]), int(d["heap_total_kib"])
+    assert 1_000 < rss < 1_000_000, d  # a node is MBs, not bytes or GBs
+    assert 0 < in_use <= total, d
+    assert total < rss + 1_000_000, d
+
+
+@pytest.mark.timeout(60)
+def test_both_nodes_report_memory_and_the_controller_its_overruns(launch, peer):
+    peer.watch_diagnostics()
+    launch.plant({"diagnostics_period": 0.1})
+    launch.controller({"diagnostics_period": 0.1})
+    ctrl = kv(peer.wait_diagnostic("/farc_controller", lambda d: int(d["periods"]) > 500, 20, what="a controller status"))
+    plant = kv(peer.wait_diagnostic("/plant_sim", lambda d: "rss_kib" in d, 20, what="a plant status"))
+    check_memory(ctrl)
+    check_memory(plant)
+    stalls = int(ctrl["run_stalls"])
+    assert stalls == sum(int(ctrl[f"run_stalls_{c}"]) for c in CAUSES), ctrl
+    assert stalls <= int(ctrl["overruns"]), ctrl  # a stall skips one period or more
+    for c in CAUSES:
+        ms = float(ctrl[f"run_stall_{c}_ms"])
+        assert math.isfinite(ms) and ms >= 0.0, ctrl
+    late = float(ctrl["run_stall_max_late_us"])
+    assert late >= 0.0 and (stalls > 0 or late == 0.0), ctrl
+    assert not any(k.startswith("run_stall") for k in plant), plant
+
+
+@pytest.mark.timeout(60)
+def test_state_triggered_controller_says_na_for_the_timer_decomposition(launch, peer):
+    peer.watch_diagnostics()
+    launch.controller({"diagnostics_period": 0.1, "trigger": "state"}, remaps={"__node": "farc_state"})
+    d = kv(peer.wait_diagnostic("/farc_state", lambda d: "run_stalls" in d, 20, what="a state-triggered status"))
+    assert d["run_stalls"] == "n/a", d
+    assert all(d[f"run_stalls_{c}"] == d[f"run_stall_{c}_ms"] == "n/a" for c in CAUSES), d
+    check_memory(d)
