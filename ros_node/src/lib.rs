@@ -11,6 +11,8 @@
 //! - [`memory`]: resident memory and heap bytes in use, for `/diagnostics`.
 //! - [`topic`]: publishers and subscriptions of the project's topics with their QoS.
 //! - [`timing`]: absolute-deadline loop timer with overrun and periodicity statistics.
+//! - [`realtime`]: opt-in real-time settings of a loop thread (`FARC_RT_PRIORITY`, `FARC_CPU`,
+//!   `FARC_LOCK_MEMORY`).
 //! - [`sched`]: where a late iteration's time went (on CPU, run queue, blocked, taken outside).
 
 pub mod args;
@@ -19,6 +21,7 @@ pub mod discovery;
 pub mod joints;
 pub mod memory;
 pub mod params;
+pub mod realtime;
 pub mod sched;
 pub mod timing;
 pub mod topic;

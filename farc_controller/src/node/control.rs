@@ -291,7 +291,7 @@ pub fn run(
     let handle = std::thread::Builder::new()
         .name("farc_control".into())
         .spawn(move || {
-            crate::realtime::configure_control_thread();
+            ros_node::realtime::configure_control_thread();
             if lp.cfg.use_sim_time {
                 lp.run_sim(wake_rx, changes, &store, &stop, &clock_ns)
             } else {

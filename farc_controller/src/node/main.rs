@@ -21,7 +21,6 @@
 mod alloc_test;
 mod config;
 mod control;
-mod realtime;
 
 use std::sync::Arc;
 

@@ -11,7 +11,8 @@
 //!   CPU, run queue, blocked, unscheduled), and the host's steal time over the run is read
 //!   from `/proc/stat`.
 //! - `bare`: the same loop timer in a thread of the bench, no DDS and no work: what the
-//!   machine alone does to the loop (same decomposition; `FARC_RT_PRIORITY` applies to it).
+//!   machine alone does to the loop (same decomposition; the controller's real-time
+//!   environment variables apply to it).
 //! - `timer`, `state`: state-to-command latency. The bench plays the plant: it publishes
 //!   `/joint_states` at `--rate` Hz, each state `k` tagged by `q = k * 1e-7 rad`; the
 //!   controller runs the PD law with a zero reference and no gravity term, so the command
@@ -196,32 +197,10 @@ fn print_loop_stats(d: &HashMap<String, String>) {
     );
 }
 
-/// `FARC_RT_PRIORITY=N` (the controller's variable) gives the bare loop `SCHED_FIFO` N too,
-/// so that the two compare under the same scheduling.
-fn set_fifo_from_env() {
-    let Some(prio) = std::env::var("FARC_RT_PRIORITY")
-        .ok()
-        .and_then(|v| v.trim().parse::<i32>().ok())
-        .filter(|&p| p > 0)
-    else {
-        return;
-    };
-    let param = libc::sched_param {
-        sched_priority: prio.min(99),
-    };
-    // SAFETY: pthread_self is always valid; param is a valid sched_param.
-    let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
-    if rc == 0 {
-        println!("  (bare loop: SCHED_FIFO {})", param.sched_priority);
-    } else {
-        println!("  (bare loop: SCHED_FIFO refused, rc {rc}; normal scheduling)");
-    }
-}
-
 /// `bare`: the controller's loop timer (`ros_node::timing::LoopTimer`, the default 50 µs
 /// spin margin, stall attribution on) in a thread of this process, with no DDS and no work:
-/// what the machine alone does to a 1 kHz loop, for comparison with `closed`. With
-/// `FARC_RT_PRIORITY` set, the bare loop runs `SCHED_FIFO` at that priority too.
+/// what the machine alone does to a 1 kHz loop, for comparison with `closed`. The
+/// controller's real-time environment variables apply to the bare loop too.
 fn phase_bare(opts: &Opts) {
     use ros_node::sched::{StallCause, ThreadSched};
     use ros_node::timing::LoopTimer;
@@ -230,7 +209,14 @@ fn phase_bare(opts: &Opts) {
     let s0 = steal_seconds();
     let t0 = Instant::now();
     let (timer, cost_ns) = std::thread::spawn(move || {
-        set_fifo_from_env();
+        // The controller's real-time settings (FARC_RT_PRIORITY, FARC_CPU, FARC_LOCK_MEMORY).
+        ros_node::realtime::configure_control_thread();
+        let (mut policy, mut param) = (0, libc::sched_param { sched_priority: 0 });
+        // SAFETY: pthread_self is valid; both out-parameters are valid.
+        unsafe { libc::pthread_getschedparam(libc::pthread_self(), &mut policy, &mut param) };
+        if policy == libc::SCHED_FIFO {
+            println!("  (bare loop: SCHED_FIFO {})", param.sched_priority);
+        }
         // What one sample of the counters costs (median of 10 000).
         let mut sched = ThreadSched::open().expect("per-thread scheduler counters");
         let mut costs: Vec<u64> = (0..10_000)

@@ -1,4 +1,5 @@
-//! Real-time settings of the control thread, opt-in through the environment (as
+//! Real-time settings of a loop thread (the controller's control thread; `loop_bench`'s
+//! bare loop, so that the two compare under the same settings), opt-in through the environment (as
 //! ros2_control's controller_manager does with its thread priority, CPU affinity and
 //! `lock_memory`), each falling back with a logged warning when the system does not permit
 //! it (no `CAP_SYS_NICE` / `RLIMIT_RTPRIO`, no `CAP_IPC_LOCK` / `RLIMIT_MEMLOCK`):
