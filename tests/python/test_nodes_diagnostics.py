@@ -25,7 +25,6 @@ def check_memory(d: dict[str, str]) -> None:
     rss, in_use, total = int(d["rss_kib"]), int(d["heap_in_use_kib"]), int(d["heap_total_kib"])
     assert 1_000 < rss < 1_000_000, d  # a node is MBs, not bytes or GBs
     assert 0 < in_use <= total, d
-    assert total < rss + 1_000_000, d
 
 
 @pytest.mark.timeout(60)

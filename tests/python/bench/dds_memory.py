@@ -29,6 +29,7 @@ import argparse
 import os
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -40,15 +41,18 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 ROOT = Path(__file__).resolve().parents[3]
+sys.path.insert(0, str(ROOT / "tests" / "python"))
+from nodes import COMMANDS, DIAGNOSTICS, JOINT_STATES  # noqa: E402  (the tests' topic names)
+
 BIN = Path(os.environ.get("FARC_BIN_DIR", ROOT / "target" / "release"))
 
 CASES = {
     "none": None,
-    "diag_reliable": (DiagnosticArray, "/diagnostics", ReliabilityPolicy.RELIABLE),
-    "diag_best_effort": (DiagnosticArray, "/diagnostics", ReliabilityPolicy.BEST_EFFORT),
-    "commands_reliable": (Float64MultiArray, "/effort_controller/commands", ReliabilityPolicy.RELIABLE),
-    "commands_best_effort": (Float64MultiArray, "/effort_controller/commands", ReliabilityPolicy.BEST_EFFORT),
-    "states_reliable": (JointState, "/joint_states", ReliabilityPolicy.RELIABLE),
+    "diag_reliable": (DiagnosticArray, DIAGNOSTICS, ReliabilityPolicy.RELIABLE),
+    "diag_best_effort": (DiagnosticArray, DIAGNOSTICS, ReliabilityPolicy.BEST_EFFORT),
+    "commands_reliable": (Float64MultiArray, COMMANDS, ReliabilityPolicy.RELIABLE),
+    "commands_best_effort": (Float64MultiArray, COMMANDS, ReliabilityPolicy.BEST_EFFORT),
+    "states_reliable": (JointState, JOINT_STATES, ReliabilityPolicy.RELIABLE),
 }
 
 
@@ -74,7 +78,7 @@ def run_case(name: str, seconds: float, settle: float, domain: int, series: bool
     case = CASES[name]
     # The heap readings come from the case's own /diagnostics reader if it has one from the
     # start, else from a best-effort reader of their own.
-    own_heap_reader = late or case is None or case[1] != "/diagnostics"
+    own_heap_reader = late or case is None or case[1] != DIAGNOSTICS
 
     def on_diag(msg):
         if not own_heap_reader:
@@ -89,7 +93,7 @@ def run_case(name: str, seconds: float, settle: float, domain: int, series: bool
 
     if own_heap_reader:
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-        node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, qos)
+        node.create_subscription(DiagnosticArray, DIAGNOSTICS, on_diag, qos)
 
     def subscribe_case():
         if case is not None:
@@ -127,14 +131,14 @@ def run_case(name: str, seconds: float, settle: float, domain: int, series: bool
         # Rates over the last two thirds of the case, after a reliable reader's window filled.
         t_from = t0 + seconds / 3
         a = [(t, v) for t, v in anon[n] if t >= seconds / 3]
-        (ta, a0), (tb, a1) = a[0], a[-1]
         h = [(t, v) for t, v, _ in heap["/" + n] if t >= t_from]
         if series:
             print(f"    {n} anonymous KiB (s: value): " + ", ".join(f"{t:.0f}: {v}" for t, v in anon[n]))
             hs = [(t - t0, v, tot) for t, v, tot in heap["/" + n] if t >= t0][::10]
             print(f"    {n} heap in use / total KiB (s: values): " + ", ".join(f"{t:.0f}: {v}/{tot}" for t, v, tot in hs))
         heap_rate = (h[-1][1] - h[0][1]) / (h[-1][0] - h[0][0]) * 60 if len(h) >= 2 and h[-1][0] > h[0][0] else float("nan")
-        out[n] = ((a1 - a0) / (tb - ta) * 60, heap_rate, received[0])
+        anon_rate = (a[-1][1] - a[0][1]) / (a[-1][0] - a[0][0]) * 60 if len(a) >= 2 and a[-1][0] > a[0][0] else float("nan")
+        out[n] = (anon_rate, heap_rate, received[0])
     return out
 
 
