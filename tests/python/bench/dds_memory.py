@@ -7,8 +7,8 @@ keeps an rclpy node with the case's subscription (or none) and samples every nod
 ``Anonymous`` (``/proc/<pid>/smaps_rollup``) every 10 s, and its ``heap_in_use_kib`` (its own
 ``/diagnostics``, read here by rclpy: in the cases without a /diagnostics subscriber the
 numbers come from a best-effort reader, which is one of the cases). Prints the growth per
-minute of each node per case, over the case's last two thirds (after the first third, in
-which a reliable reader's unacknowledged window fills).
+minute of each node per case (least-squares slopes), and the heap's mean, minimum and
+maximum, over the case's last two thirds (after the first third, in which caches fill).
 
 Run inside the loopback-only namespace, with the Python env and release binaries:
 
@@ -136,10 +136,27 @@ def run_case(name: str, seconds: float, settle: float, domain: int, series: bool
             print(f"    {n} anonymous KiB (s: value): " + ", ".join(f"{t:.0f}: {v}" for t, v in anon[n]))
             hs = [(t - t0, v, tot) for t, v, tot in heap["/" + n] if t >= t0][::10]
             print(f"    {n} heap in use / total KiB (s: values): " + ", ".join(f"{t:.0f}: {v}/{tot}" for t, v, tot in hs))
-        heap_rate = (h[-1][1] - h[0][1]) / (h[-1][0] - h[0][0]) * 60 if len(h) >= 2 and h[-1][0] > h[0][0] else float("nan")
-        anon_rate = (a[-1][1] - a[0][1]) / (a[-1][0] - a[0][0]) * 60 if len(a) >= 2 and a[-1][0] > a[0][0] else float("nan")
-        out[n] = (anon_rate, heap_rate, received[0])
+        heap_levels = [v for _, v in h]
+        out[n] = (slope_per_min(a), slope_per_min(h), received[0],
+                  (sum(heap_levels) / len(heap_levels), min(heap_levels), max(heap_levels)) if heap_levels else None)
     return out
+
+
+def slope_per_min(points: list[tuple[float, int]]) -> float:
+    """Least-squares slope of (t [s], value) in value/min; NaN with fewer than two distinct times.
+
+    A fit over every sample rather than the endpoints' difference: RustDDS's heap is a
+    sawtooth (caches filled and trimmed every few seconds), which makes endpoint
+    differences jump by hundreds of KiB/min (one 150 s case gave -139 and +175)."""
+    n = len(points)
+    if n < 2:
+        return float("nan")
+    mt = sum(t for t, _ in points) / n
+    mv = sum(v for _, v in points) / n
+    stt = sum((t - mt) ** 2 for t, _ in points)
+    if stt == 0:
+        return float("nan")
+    return sum((t - mt) * (v - mv) for t, v in points) / stt * 60
 
 
 def main() -> None:
@@ -158,7 +175,9 @@ def main() -> None:
         print(f"  with {len(hogs)} busy processes competing for the CPUs")
     for k, name in enumerate(args.cases.split(",")):
         res = run_case(name, args.seconds, args.settle, 120 + k, args.series, args.late, args.depth)
-        row = "; ".join(f"{n}: anonymous {a:+.0f} KiB/min, heap in use {h:+.0f} KiB/min" for n, (a, h, _) in res.items())
+        def level(lv):
+            return f" (mean {lv[0]:.0f}, {lv[1]}–{lv[2]} KiB)" if lv else ""
+        row = "; ".join(f"{n}: anonymous {a:+.0f} KiB/min, heap in use {h:+.0f} KiB/min{level(lv)}" for n, (a, h, _, lv) in res.items())
         print(f"  {name:22s} {row}; samples received by the case's subscriber {next(iter(res.values()))[2]}", flush=True)
     for h in hogs:
         h.kill()
