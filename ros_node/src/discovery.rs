@@ -67,8 +67,10 @@
 //!   `off_announces_nothing_and_exchanges_no_data_with_a_localhost_node`, 11 s, longer than
 //!   RustDDS's 10 s SPDP period): the `OFF` participant sent no SPDP announcement to the
 //!   localhost discovery ports, a `LOCALHOST` participant of the same domain on the same host
-//!   did not discover it, and no user data flowed in either direction; this held with and
-//!   without multicast on `lo`. An `OFF` node does not even receive its own publications (no
+//!   did not discover it, and no user data flowed in either direction, with and without
+//!   multicast on `lo`. With multicast on, this needs the vendored RustDDS's
+//!   `IP_MULTICAST_ALL = 0` on its sockets (`vendor/README.md`): by Linux's default the `OFF`
+//!   participant's sockets at the well-known ports received the groups its neighbours joined. An `OFF` node does not even receive its own publications (no
 //!   locators at all, see the `LOCALHOST` limitation), whereas rmw's `OFF` still lets the
 //!   nodes of one process communicate: an `OFF` node is isolated, full stop. Not checked:
 //!   Fast DDS or Cyclone DDS peers against an `OFF` participant.
