@@ -69,8 +69,9 @@
 //!   localhost discovery ports, a `LOCALHOST` participant of the same domain on the same host
 //!   did not discover it, and no user data flowed in either direction, with and without
 //!   multicast on `lo`. With multicast on, this needs the vendored RustDDS's
-//!   `IP_MULTICAST_ALL = 0` on its sockets (`vendor/README.md`): by Linux's default the `OFF`
-//!   participant's sockets at the well-known ports received the groups its neighbours joined. An `OFF` node does not even receive its own publications (no
+//!   `IP_MULTICAST_ALL = 0` on its sockets (`vendor/README.md`): by Linux's default the
+//!   `OFF` participant's sockets at the well-known ports received the groups its
+//!   neighbours joined. An `OFF` node does not even receive its own publications (no
 //!   locators at all, see the `LOCALHOST` limitation), whereas rmw's `OFF` still lets the
 //!   nodes of one process communicate: an `OFF` node is isolated, full stop. Not checked:
 //!   Fast DDS or Cyclone DDS peers against an `OFF` participant.

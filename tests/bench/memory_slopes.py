@@ -15,7 +15,9 @@ import argparse
 
 def series(text: str, prefix: str) -> list[tuple[float, float, float]]:
     """(t, controller, plant) from a line of loop_bench: `<prefix> (...): t: c, p; t: c, p`."""
-    line = next(x for x in text.splitlines() if x.lstrip().startswith(prefix))
+    line = next((x for x in text.splitlines() if x.lstrip().startswith(prefix)), None)
+    if line is None:
+        raise SystemExit(f"no '{prefix}' line: not the output of loop_bench --phases closed?")
     body = line.split("):", 1)[1]
     out = []
     for item in body.split(";"):
@@ -60,7 +62,7 @@ def main() -> None:
     for name, prefix in (("RSS", "RSS series"), ("heap in use", "heap in use")):
         s = [r for r in series(text, prefix) if a.t_from <= r[0] <= a.t_to]
         if len(s) < 2:
-            raise SystemExit(f"{name}: fewer than two samples at t >= {a.t_from} s")
+            raise SystemExit(f"{name}: fewer than two samples in [{a.t_from}, {a.t_to}] s")
         parts = []
         for node, k in (("farc_controller", 1), ("plant_sim", 2)):
             pts = [(r[0], r[k]) for r in s]
