@@ -27,6 +27,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections import Counter
 from pathlib import Path
 
 import pytest
@@ -230,13 +231,26 @@ def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, in
     commands = [tuple(m.data) for _, m in msgs[nodes.COMMANDS]]
     assert all(len(c) == 2 and all(math.isfinite(v) for v in c) for c in commands)
     cmd_set = set(commands)
-    # Commands have no stamp: take those rclpy received (middleware reception time, the clock
-    # of the bag's log times) well inside the bag's span.
-    t_lo = msgs[nodes.COMMANDS][0][0] + 20_000_000
-    t_hi = msgs[nodes.COMMANDS][-1][0] - 20_000_000
-    seen_cmds = [tuple(m.data) for t, m in peer_seen["commands_received"] if t_lo <= t <= t_hi]
-    inside = sum(1 for c in seen_cmds if c in cmd_set)
-    assert seen_cmds and len(seen_cmds) - inside <= missed[nodes.COMMANDS], (storage, inside, len(seen_cmds), missed)
+    # Commands have no stamp: compare by order. rclpy's reliable subscription received them in
+    # the publisher's order. Anchor the two sequences on the first and last commands that occur
+    # once in each (a saturated torque repeats); every command rclpy received between the
+    # anchors must be among the bag's between them (less the recorder's gaps). Not by reception
+    # time: two readers of one sample can receive it tens of ms apart on a loaded machine (CI:
+    # 6 of 3166 commands the peer received 20 ms before the recorder's last were after it, with
+    # no gap in the recorder's sequence numbers).
+    seen_all = [tuple(m.data) for m in peer_seen[nodes.COMMANDS]]
+    n_bag, n_seen = Counter(commands), Counter(seen_all)
+    anchors = [c for c in commands if n_bag[c] == 1 and n_seen[c] == 1]
+    assert anchors, (storage, "no command occurs once in both the bag and rclpy's samples")
+    b_lo, b_hi = commands.index(anchors[0]), commands.index(anchors[-1])
+    s_lo, s_hi = seen_all.index(anchors[0]), seen_all.index(anchors[-1])
+    # Torques saturate (LIMITED: +-200 N m) while the loop settles, longer on a loaded machine
+    # (seen: the first 1299 of 3140 with two busy loops on 2 cores): only what lies between
+    # the anchors is compared, so ask for a quarter of the recording there.
+    assert b_hi - b_lo >= 0.25 * len(commands), (storage, f"anchors span {b_hi - b_lo} of {len(commands)} commands")
+    between = set(commands[b_lo : b_hi + 1])
+    not_in_bag = sum(1 for c in seen_all[s_lo : s_hi + 1] if c not in between)
+    assert not_in_bag <= missed[nodes.COMMANDS], (storage, not_in_bag, s_hi - s_lo + 1, missed)
     # The plant's applied effort is the controller's torque (a recorded command).
     efforts = [tuple(m.effort) for _, m in js[len(js) // 10 :]]
     applied = sum(1 for e in efforts if e in cmd_set)
@@ -283,7 +297,9 @@ def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, in
     odom = msgs[nodes.BASE_ODOMETRY]
     # The plant switches its model in the set action and publishes the event after it, on
     # another writer: on a loaded machine odometry may be received some ms before the event.
-    assert odom and all(t > t_switch - 200_000_000 for t, _ in odom), "odometry before the switch"
+    assert odom, f"{storage}: no odometry after the switch"
+    early_ms = (t_switch - odom[0][0]) / 1e6
+    assert early_ms < 200, f"{storage}: odometry received {early_ms:.0f} ms before the switch event"
     assert odom[0][0] < t_switch + 500_000_000, "no odometry soon after the switch"
     assert all(m.header.frame_id == "orbit" for _, m in odom)
     seen_ev = [e for e in peer_seen[PARAMETER_EVENTS] if e.node == "/plant_sim"]
@@ -306,10 +322,6 @@ def test_live_run_recorded_in_mcap_and_sqlite3(launch, peer, recorders, tmp_path
         nodes.DIAGNOSTICS: peer.record(DiagnosticArray, nodes.DIAGNOSTICS, RELIABLE_1000),
         PARAMETER_EVENTS: peer.record(ParameterEvent, PARAMETER_EVENTS, RELIABLE_1000),
     }
-    commands_received = []  # (reception time ns, msg): the callback may run long after it
-    peer.node.create_subscription(
-        Float64MultiArray, nodes.COMMANDS, lambda m, info: commands_received.append((info["received_timestamp"], m)), RELIABLE_1000
-    )
     hashes = rclpy_type_hashes(peer)
     launch.plant()
     launch.controller(nodes.LIMITED)
@@ -328,10 +340,10 @@ def test_live_run_recorded_in_mcap_and_sqlite3(launch, peer, recorders, tmp_path
     assert recs["mcap"].stop(signal.SIGINT) == 0, recs["mcap"].text()
     assert recs["sqlite3"].stop(signal.SIGTERM) == 0, recs["sqlite3"].text()
     t_end = time.time_ns()
+    peer.spin_for(0.5)  # the peer's callbacks did not run while the recorders stopped
     assert "stopped on SIGINT; bag closed" in recs["mcap"].text()
     assert "stopped on SIGTERM; bag closed" in recs["sqlite3"].text()
     peer_msgs = {t: list(r.msgs) for t, r in seen.items()}
-    peer_msgs["commands_received"] = list(commands_received)
     report = []
     for storage, bag in bags.items():
         r = recs[storage]
