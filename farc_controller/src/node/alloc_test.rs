@@ -7,8 +7,9 @@
 //!
 //! The DDS part, `ControlLoop::wall_send` (ros2-client's `Publisher::publish` into RustDDS:
 //! serialization into a fresh byte buffer, the writer's history cache, the send to a
-//! matched reader), is not ours; it is counted too, and asserted to be a constant per
-//! published message (not growing over the run). `cargo test -p farc_controller --bin
+//! matched reader), is not ours; it is counted too, and asserted to be one allocation per
+//! published message (the payload, with `vendor/rustdds`'s exact-size serialization), not
+//! growing over the run. `cargo test -p farc_controller --bin
 //! farc_controller alloc -- --nocapture` prints the counts (BENCHMARKS.md "Allocations").
 //! Creates a DDS participant: run inside `tests/netns.sh` (as `tests/run_all.sh` does).
 
@@ -176,6 +177,17 @@ fn one_loop_iteration_allocates_nothing_on_our_side() {
     assert!(
         cmax <= 64,
         "unexpectedly many DDS allocations per publish: {cmax}"
+    );
+    // vendor/rustdds serializes into a buffer of the exact size: one allocation per message
+    // (RustDDS 0.15.1 made two: a guessed-size buffer, then a shared header for `Bytes`).
+    // The occasional extra one is the history's map.
+    assert!(
+        cmin == 1 && cmean < 1.5,
+        "DDS allocations per command publish min/mean {cmin}/{cmean:.2}: expected 1 (the payload)"
+    );
+    assert!(
+        mmin == 3 && mmean < 3.5,
+        "DDS allocations for 3 messages min/mean {mmin}/{mmean:.2}: expected 3 (one payload each)"
     );
 }
 
