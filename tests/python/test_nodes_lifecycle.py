@@ -5,6 +5,8 @@
   true), then commands flow again and the plant applies them (false). Likewise the
   plant is restarted under a running controller: the controller sees stale state
   (zero torque, ``state`` = ``stale state``) and resumes when the new plant publishes.
+* Stop and continue: SIGSTOP then SIGCONT (Ctrl-Z and ``fg``, a debugger attaching) to
+  either node, then the other: both keep running and exchanging data afterwards.
 * Shutdown: SIGINT or SIGTERM to the controller makes the last command an rclpy
   subscriber receives all zeros (after nonzero ones) and the process exit 0 within a
   few seconds; the plant exits 0 on SIGINT and SIGTERM.
@@ -119,6 +121,36 @@ def test_restart_plant_under_running_controller(launch, peer):
     assert len(states.between(t_on, t_end)) > 400
     d = kv(peer.wait_diagnostic(CONTROLLER, lambda d: True, 5, since=t_end))
     assert d["step_failures"] == "0" and d["state"] == "ok", d
+
+
+@pytest.mark.timeout(60)
+def test_nodes_survive_sigstop_and_sigcont(launch, peer):
+    """SIGSTOP, 0.3 s, SIGCONT to the controller, then to the plant: afterwards both run,
+    commands and joint states arrive at their rates again, the plant applies the commands,
+    and neither node's DDS event loop ended. (Linux makes a wait in ``epoll_wait`` fail with
+    EINTR after a stop and continue; RustDDS 0.15.1 ended its event loop and discovery
+    thread on it, so a node went silent while its process lived on: ``vendor/README.md``.)"""
+    cmds = peer.record(Float64MultiArray, nodes.COMMANDS, 1000)
+    states = peer.record(JointState, nodes.JOINT_STATES, 1000)
+    peer.watch_diagnostics()
+    plant = launch.plant(FAST_DIAG)
+    ctl = launch.controller(FAST_DIAG | LIMITED)
+    peer.wait_diagnostic(PLANT, lambda d: d["applying_zero_torque"] == "false", 10, what="the plant applying commands")
+    for proc in (ctl, plant):
+        proc.send_signal(signal.SIGSTOP)
+        peer.spin_for(0.3)
+        proc.send_signal(signal.SIGCONT)
+        peer.spin_for(0.5)
+    t_on = time.monotonic()
+    peer.spin_for(1.0)
+    t_end = time.monotonic()
+    assert ctl.running() and plant.running(), (ctl.log_tail(), plant.log_tail())
+    # Rates as rclpy receives them on 2 loaded cores (nominal 1 kHz each).
+    n_cmds, n_states = len(cmds.between(t_on, t_end)), len(states.between(t_on, t_end))
+    assert n_cmds > 400 and n_states > 400, f"after stop/continue: {n_cmds} commands, {n_states} states in 1 s"
+    peer.wait_diagnostic(PLANT, lambda d: d["applying_zero_torque"] == "false", 5, since=t_end, what="the plant applying commands after stop/continue")
+    for proc in (ctl, plant):
+        assert "poll failed" not in proc.log() and "Failed in waiting of poll" not in proc.log(), proc.log_tail()
 
 
 def _controller_with_torques(launch, peer):
