@@ -7,7 +7,7 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use ros2_client::{Node, NodeName, NodeOptions, ParameterValue};
+use ros2_client::{Context, Node, NodeName, NodeOptions, ParameterValue};
 use tokio::sync::mpsc::UnboundedReceiver;
 
 use crate::args::{ArgsError, RosArgs};
@@ -51,6 +51,10 @@ pub struct Started {
     /// Accepted run-time parameter changes.
     pub changes: Option<UnboundedReceiver<Changes>>,
     server: Option<ParameterServer>,
+    /// The DDS participant, kept by [`Started::shutdown`] until every endpoint is gone: an
+    /// endpoint dropped after its participant cannot leave the graph (RustDDS logs "Cannot
+    /// remove Writer/Reader ... Disconnected" for each; it did for 15 at every exit).
+    context: Context,
 }
 
 /// Either run the node, or the command line asked for something else that is done.
@@ -127,10 +131,22 @@ pub fn start(
         store: server.store(),
         changes: Some(changes),
         server: Some(server),
+        context,
     })))
 }
 
 impl Started {
+    /// Leave the graph cleanly, with the participant running until the end: drop the node
+    /// (its endpoints leave the graph; it tells the spinner to stop), then stop `runtime`
+    /// (the parameter services and the tasks holding subscriptions), then the participant.
+    /// Call after the loop's own publishers and subscriptions are dropped.
+    pub fn shutdown(self, runtime: tokio::runtime::Runtime) {
+        let participant = self.context.clone();
+        drop(self);
+        runtime.shutdown_timeout(std::time::Duration::from_millis(500));
+        drop(participant);
+    }
+
     /// The topic name after `-r from:=to` remapping.
     pub fn topic(&self, name: &str) -> String {
         self.ros.remap_topic(name)

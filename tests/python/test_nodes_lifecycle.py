@@ -9,7 +9,8 @@
   either node, then the other: both keep running and exchanging data afterwards.
 * Shutdown: SIGINT or SIGTERM to the controller makes the last command an rclpy
   subscriber receives all zeros (after nonzero ones) and the process exit 0 within a
-  few seconds; the plant exits 0 on SIGINT and SIGTERM.
+  few seconds; the plant exits 0 on SIGINT and SIGTERM; both remove every endpoint
+  before their DDS participant stops (no "Cannot remove ..." in their logs).
 """
 
 from __future__ import annotations
@@ -56,6 +57,9 @@ def test_restart_controller_under_running_plant(launch, peer):
     launch.plant(FAST_DIAG)
     ctl = launch.controller(FAST_DIAG | LIMITED)
     peer.wait_diagnostic(PLANT, lambda d: d["applying_zero_torque"] == "false", 10, what="the plant applying commands")
+    # rclpy may match the controller's writer later than the plant does (seen on a loaded
+    # machine: no command received before the stop).
+    peer.spin_until(lambda: len(cmds) > 10, 10, "commands reaching rclpy")
     rc, took = ctl.stop(signal.SIGINT)
     assert rc == 0 and took < 3.0, (rc, took)
     t_stop = time.monotonic()
@@ -202,6 +206,17 @@ def test_controller_exits_promptly(launch, peer, sig):
     peer.spin_until(lambda: len(cmds) > 100, 10, "commands")
     rc, took = ctl.stop(sig, timeout=5.0)
     assert rc == 0 and took < 3.0, f"exit {rc} after {took:.2f} s:\n{ctl.log_tail()}"
+    assert_left_cleanly(ctl)
+
+
+def assert_left_cleanly(proc) -> None:
+    """Every endpoint was removed while the DDS participant still ran: RustDDS logs "Cannot
+    remove Writer/Reader" for one dropped after it (15 at every exit, before
+    ``Started::shutdown``), ros2-client "Cannot notify spin task" if the node outlived the
+    spinner."""
+    log = proc.log()
+    for bad in ("Cannot remove", "Cannot notify spin task"):
+        assert bad not in log, f"shutdown: {bad!r} in the log:\n{proc.log_tail()}"
 
 
 @pytest.mark.timeout(60)
@@ -216,4 +231,5 @@ def test_plant_exits_zero_on_signal(launch, peer, sig):
     peer.spin_until(lambda: "plant_sim" in peer.node.get_node_names(), 5, "plant_sim in the graph")
     rc, took = plant.stop(sig, timeout=5.0)
     assert rc == 0 and took < 3.0, f"exit {rc} after {took:.2f} s:\n{plant.log_tail()}"
+    assert_left_cleanly(plant)
     peer.spin_until(lambda: "plant_sim" not in peer.node.get_node_names(), 5, "plant_sim gone from the graph")

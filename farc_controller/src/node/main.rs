@@ -116,8 +116,8 @@ fn main() -> Result<()> {
         Arc::clone(&stop),
         hardware_id,
     );
-    // Leave the graph cleanly: drop the node (and its endpoints) before the runtime.
-    drop(s);
-    runtime.shutdown_timeout(std::time::Duration::from_millis(500));
+    // The loop's endpoints are gone with its thread; then the node, the services, the
+    // participant (in that order, so that each endpoint leaves the graph).
+    s.shutdown(runtime);
     result
 }

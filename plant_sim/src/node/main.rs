@@ -108,7 +108,8 @@ fn main() -> Result<()> {
     let result = handle
         .join()
         .map_err(|_| anyhow::anyhow!("simulation thread panicked"))?;
-    drop(s);
-    runtime.shutdown_timeout(std::time::Duration::from_millis(500));
+    // The loop's endpoints are gone with its thread; then the node, the services, the
+    // participant (in that order, so that each endpoint leaves the graph).
+    s.shutdown(runtime);
     result
 }
