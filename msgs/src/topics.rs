@@ -76,6 +76,16 @@ pub const RELIABLE_WRITER: Qos = Qos {
     reason: "reliable so rclpy default readers and `ros2 topic echo` receive it (a reliable writer also serves best-effort readers); depth 10 as rclpy's default",
 };
 
+/// A default subscription of rclpy / rclcpp (`qos_profile_default`, what
+/// `ros2 topic echo` asks): not ours, the peer our writers must serve; the tests
+/// subscribe with it to stand in for one.
+pub const ROS_DEFAULT_READER: Qos = Qos {
+    reliability: Reliability::Reliable,
+    durability: Durability::Volatile,
+    depth: 10,
+    reason: "ROS 2's default profile (reliable, volatile, keep last 10): rclpy's and `ros2 topic echo`'s default readers",
+};
+
 /// Our reader of a control input (state or command) where only the newest
 /// sample counts.
 pub const LATEST_READER: Qos = Qos {

@@ -10,51 +10,29 @@
 //! `vendor/README.md`); this test fails without the fix: about 2000 samples of 4 KiB stay in
 //! the heap instead of the History depth of 10.
 
+mod common;
+
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
-use msgs::topics::{DiagnosticsTopic, Durability, Qos, Reliability, Topic};
-use msgs::{DiagnosticArray, DiagnosticStatus, Header, KeyValue, Time};
-use ros_node::discovery::{DiscoveryConfig, DiscoveryRange, build_context};
-use ros_node::memory::MemoryUse;
+use common::{heap_in_use, node};
+use msgs::topics::{self, DiagnosticsTopic, Reliability, Topic};
+use msgs::{DiagnosticArray, KeyValue};
 use ros_node::topic::{publisher, subscription};
-use ros2_client::{Context, NodeName, NodeOptions};
 
 const DOMAIN: u16 = 80;
 /// Samples written after both readers matched.
 const SAMPLES: usize = 2000;
 
-fn context() -> Context {
-    build_context(&DiscoveryConfig {
-        domain_id: DOMAIN,
-        range: DiscoveryRange::Localhost,
-        static_peers: vec![],
-    })
-    .expect("LOCALHOST context")
-}
-
-fn node(ctx: &Context, name: &str) -> ros2_client::Node {
-    ctx.new_node(NodeName::new("/", name).unwrap(), NodeOptions::new())
-        .unwrap()
-}
-
 /// A `/diagnostics` message of about 4 KiB (60 key/value pairs), like the controller's.
 fn message(seq: usize) -> DiagnosticArray {
-    let mut status = DiagnosticStatus::new(DiagnosticStatus::OK, "retention: test", "ok");
-    status.values = (0..60)
-        .map(|i| KeyValue::new(format!("key_{i:02}_with_some_length"), format!("{seq:>40}")))
-        .collect();
-    DiagnosticArray {
-        header: Header::new(Time { sec: 0, nanosec: 0 }, ""),
-        status: vec![status],
-    }
-}
-
-fn heap_in_use() -> u64 {
-    MemoryUse::now()
-        .heap_in_use_bytes
-        .expect("glibc mallinfo2 (this test needs it)")
+    common::diagnostics(
+        "retention: test",
+        (0..60)
+            .map(|i| KeyValue::new(format!("key_{i:02}_with_some_length"), format!("{seq:>40}")))
+            .collect(),
+    )
 }
 
 /// Takes samples from `sub` on a thread until `stop`; counts them and remembers whether the
@@ -89,20 +67,20 @@ fn reader(
 
 #[test]
 fn reliable_writer_keeps_its_depth_with_a_reliable_and_a_best_effort_reader() {
-    let (ctx_w, ctx_r, ctx_b) = (context(), context(), context());
+    let (ctx_w, ctx_r, ctx_b) = (
+        common::context(DOMAIN),
+        common::context(DOMAIN),
+        common::context(DOMAIN),
+    );
     let mut writer_node = node(&ctx_w, "retention_writer");
     let mut reliable_node = node(&ctx_r, "retention_reliable");
     let mut best_effort_node = node(&ctx_b, "retention_best_effort");
     let name = DiagnosticsTopic::NAME;
     // Our diagnostics writer's QoS: reliable, volatile, keep last 10.
     let pub_ = publisher::<DiagnosticsTopic>(&mut writer_node, name, false).unwrap();
-    let reliable_qos = Qos {
-        reliability: Reliability::Reliable,
-        durability: Durability::Volatile,
-        depth: 10,
-        reason: "rclpy's default reader",
-    };
-    let rel = subscription::<DiagnosticsTopic>(&mut reliable_node, name, reliable_qos).unwrap();
+    let rel =
+        subscription::<DiagnosticsTopic>(&mut reliable_node, name, topics::ROS_DEFAULT_READER)
+            .unwrap();
     let be =
         subscription::<DiagnosticsTopic>(&mut best_effort_node, name, DiagnosticsTopic::READER_QOS)
             .unwrap();
@@ -144,7 +122,7 @@ fn reliable_writer_keeps_its_depth_with_a_reliable_and_a_best_effort_reader() {
     rel_thread.join().unwrap();
     be_thread.join().unwrap();
 
-    let grown_kib = (after as i64 - before as i64) / 1024;
+    let grown_kib = (after - before) / 1024;
     let (r, b) = (
         rel_count.load(Ordering::Relaxed),
         be_count.load(Ordering::Relaxed),

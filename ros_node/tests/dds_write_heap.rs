@@ -12,16 +12,16 @@
 //! comes and goes, seen for several rounds at a time): up to 3.3 B per message here, hence
 //! the margin, and the lower of two rounds at each end.
 
+mod common;
+
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
-use msgs::topics::{DiagnosticsTopic, Durability, Qos, Reliability, Topic};
-use msgs::{DiagnosticArray, DiagnosticStatus, Header, KeyValue, Time};
-use ros_node::discovery::{DiscoveryConfig, DiscoveryRange, build_context};
-use ros_node::memory::MemoryUse;
+use common::{heap_in_use, node};
+use msgs::topics::{self, DiagnosticsTopic, Topic};
+use msgs::{DiagnosticArray, KeyValue};
 use ros_node::topic::{publisher, subscription};
-use ros2_client::{Context, NodeName, NodeOptions};
 
 const DOMAIN: u16 = 81;
 /// Messages per round; rounds after the warm-up are measured.
@@ -29,62 +29,30 @@ const PER_ROUND: usize = 20_000;
 const WARMUP_ROUNDS: usize = 1;
 const MEASURED_ROUNDS: usize = 6;
 
-fn context() -> Context {
-    build_context(&DiscoveryConfig {
-        domain_id: DOMAIN,
-        range: DiscoveryRange::Localhost,
-        static_peers: vec![],
-    })
-    .expect("LOCALHOST context")
-}
-
 /// ~2 KiB: 30 key/value pairs, values of changing length (as counters grow digits).
 fn message(seq: usize) -> DiagnosticArray {
-    let mut status = DiagnosticStatus::new(DiagnosticStatus::OK, "write_heap: test", "ok");
-    status.values = (0..30)
-        .map(|i| {
-            KeyValue::new(
-                format!("key_{i:02}_with_some_length"),
-                (seq * i).to_string(),
-            )
-        })
-        .collect();
-    DiagnosticArray {
-        header: Header::new(Time { sec: 0, nanosec: 0 }, ""),
-        status: vec![status],
-    }
-}
-
-fn heap_in_use() -> i64 {
-    MemoryUse::now()
-        .heap_in_use_bytes
-        .expect("glibc mallinfo2 (this test needs it)") as i64
+    common::diagnostics(
+        "write_heap: test",
+        (0..30)
+            .map(|i| {
+                KeyValue::new(
+                    format!("key_{i:02}_with_some_length"),
+                    (seq * i).to_string(),
+                )
+            })
+            .collect(),
+    )
 }
 
 #[test]
 fn writing_leaves_nothing_per_message_in_the_heap() {
-    let (ctx_w, ctx_r) = (context(), context());
-    let mut writer_node = ctx_w
-        .new_node(
-            NodeName::new("/", "write_heap_writer").unwrap(),
-            NodeOptions::new(),
-        )
-        .unwrap();
-    let mut reader_node = ctx_r
-        .new_node(
-            NodeName::new("/", "write_heap_reader").unwrap(),
-            NodeOptions::new(),
-        )
-        .unwrap();
+    let (ctx_w, ctx_r) = (common::context(DOMAIN), common::context(DOMAIN));
+    let mut writer_node = node(&ctx_w, "write_heap_writer");
+    let mut reader_node = node(&ctx_r, "write_heap_reader");
     let name = DiagnosticsTopic::NAME;
     let pub_ = publisher::<DiagnosticsTopic>(&mut writer_node, name, false).unwrap();
-    let reliable = Qos {
-        reliability: Reliability::Reliable,
-        durability: Durability::Volatile,
-        depth: 10,
-        reason: "rclpy's default reader",
-    };
-    let sub = subscription::<DiagnosticsTopic>(&mut reader_node, name, reliable).unwrap();
+    let sub = subscription::<DiagnosticsTopic>(&mut reader_node, name, topics::ROS_DEFAULT_READER)
+        .unwrap();
     let stop = Arc::new(AtomicBool::new(false));
     let received = Arc::new(AtomicUsize::new(0));
     let reader = {
