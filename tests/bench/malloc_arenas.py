@@ -6,6 +6,9 @@ For each arena ("heap nr", 0 = the main, brk arena) and for the mmapped blocks: 
 (the arena's system bytes less its free chunks, fast and rest) at the first sample at or after
 --from seconds, at the last one at or before --to, and the Theil-Sen slope in KiB/min over
 that span; then the system bytes (what the arena took from the kernel) the same way.
+Last, the floor of the bytes in use: the minimum in each --window minutes (default 10) and
+the Theil-Sen slope of those minima. RustDDS's 256 KiB receive buffers come and go, which
+adds +256 KiB to single samples; the floor is what stays.
 """
 
 import argparse
@@ -41,6 +44,7 @@ def main():
     ap.add_argument("file")
     ap.add_argument("--from", dest="t_from", type=float, default=0.0, help="seconds after the first sample")
     ap.add_argument("--to", dest="t_to", type=float, default=float("inf"))
+    ap.add_argument("--window", type=float, default=10.0, help="minutes per floor window")
     a = ap.parse_args()
     s = samples(a.file)
     if not s:
@@ -63,6 +67,21 @@ def main():
             print(f"    {str(k):>5}  {first:9.1f} -> {last:9.1f}  ({theil_sen(ts, vs):+.2f})")
         tot = [sum(ar[k][col] for k in ar) / 1024 for _, ar in s]
         print(f"    {'all':>5}  {total_first:9.1f} -> {total_last:9.1f}  ({theil_sen([t / 60 for t, _ in s], tot):+.2f})")
+    print(f"  floor of in use [KiB], minimum per {a.window:g} min: arena  minima  (Theil-Sen KiB/min)")
+    w0 = s[0][0]
+    series = {k: {} for k in keys}
+    series["all"] = {}
+    for t, ar in s:
+        i = int((t - w0) / 60 // a.window)
+        for k in keys:
+            if k in ar:
+                series[k][i] = min(series[k].get(i, float("inf")), ar[k][0] / 1024)
+        series["all"][i] = min(series["all"].get(i, float("inf")), sum(v[0] for v in ar.values()) / 1024)
+    for k, mins in series.items():
+        idx = sorted(mins)
+        ts = [(i + 0.5) * a.window for i in idx]
+        vs = [mins[i] for i in idx]
+        print(f"    {str(k):>5}  {' '.join(f'{v:.1f}' for v in vs)}  ({theil_sen(ts, vs):+.2f})")
 
 
 if __name__ == "__main__":
