@@ -12,9 +12,13 @@ adds +256 KiB to single samples; the floor is what stays.
 """
 
 import argparse
+import os
 import re
-import statistics
+import sys
 import xml.etree.ElementTree as ET
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from memory_slopes import theil_sen_per_min  # noqa: E402
 
 
 def samples(path):
@@ -34,9 +38,10 @@ def samples(path):
     return out
 
 
-def theil_sen(ts, vs):
-    slopes = [(vs[j] - vs[i]) / (ts[j] - ts[i]) for i in range(len(ts)) for j in range(i + 1, len(ts)) if ts[j] > ts[i]]
-    return statistics.median(slopes) if slopes else float("nan")
+def theil_sen(ts_min, vs):
+    """KiB/min from times in minutes (memory_slopes.py's estimator; nan below 2 points)."""
+    pts = [(60.0 * t, v) for t, v in zip(ts_min, vs)]
+    return theil_sen_per_min(pts) if len({t for t, _ in pts}) > 1 else float("nan")
 
 
 def main():
