@@ -5,12 +5,17 @@
 * the controller with its fixed-rate timer decomposes its overruns (``run_stall*``): the
   stalls by cause add up to ``run_stalls``, which never exceeds the overruns, and every
   time is a non-negative number; with ``trigger:=state`` there is no timer, and the keys
-  say ``n/a`` instead of a number that would mean nothing.
+  say ``n/a`` instead of a number that would mean nothing;
+* a healthy run with a ``/diagnostics`` subscriber (as ``ros2 topic echo /diagnostics``)
+  logs no warning or error: RustDDS 0.15.1 warned "Message size = N" for every datagram
+  over 1500 B, i.e. one line per discovery message and per controller status (~2.3 KB),
+  which trains an operator to ignore warnings (``vendor/README.md``).
 """
 
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 
@@ -19,6 +24,8 @@ from nodes import kv
 pytestmark = pytest.mark.usefixtures("loopback_discovery")
 
 CAUSES = ("on_cpu", "runqueue", "blocked", "unscheduled")
+# env_logger's level field: "[2026-12-17T06:17:25Z WARN  rustdds::network::udp_sender] ..."
+WARN_OR_ERROR = re.compile(r"^\[\S+ (WARN|ERROR) ")
 
 
 def check_memory(d: dict[str, str]) -> None:
@@ -30,8 +37,8 @@ def check_memory(d: dict[str, str]) -> None:
 @pytest.mark.timeout(60)
 def test_both_nodes_report_memory_and_the_controller_its_overruns(launch, peer):
     peer.watch_diagnostics()
-    launch.plant({"diagnostics_period": 0.1})
-    launch.controller({"diagnostics_period": 0.1})
+    plant_node = launch.plant({"diagnostics_period": 0.1})
+    ctrl_node = launch.controller({"diagnostics_period": 0.1})
     ctrl = kv(peer.wait_diagnostic("/farc_controller", lambda d: int(d["periods"]) > 500, 20, what="a controller status"))
     plant = kv(peer.wait_diagnostic("/plant_sim", lambda d: "rss_kib" in d, 20, what="a plant status"))
     check_memory(ctrl)
@@ -45,6 +52,9 @@ def test_both_nodes_report_memory_and_the_controller_its_overruns(launch, peer):
     late = float(ctrl["run_stall_max_late_us"])
     assert late >= 0.0 and (stalls > 0 or late == 0.0), ctrl
     assert not any(k.startswith("run_stall") for k in plant), plant
+    for node in (plant_node, ctrl_node):
+        noise = [ln for ln in node.log().splitlines() if WARN_OR_ERROR.search(ln)]
+        assert not noise, f"{node.kind} logged {len(noise)} warnings/errors in a healthy run: {noise[:5]}"
 
 
 @pytest.mark.timeout(60)
