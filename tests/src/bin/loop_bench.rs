@@ -590,22 +590,43 @@ fn main() {
     };
     let mut phases = "closed,timer,state,rclpy".to_string();
     let mut label = String::new();
+    const USAGE: &str = "usage: loop_bench [--seconds S] [--rate HZ] [--phases bare,closed,timer,state,rclpy] [--rss-every S] [--ctrl name:=value]... [--label TEXT]";
+    let usage_error = |msg: String| -> ! {
+        eprintln!("loop_bench: {msg}\n{USAGE}");
+        std::process::exit(2)
+    };
     let args: Vec<String> = std::env::args().collect();
     let mut i = 1;
     while i < args.len() {
-        let v = args.get(i + 1).cloned().unwrap_or_default();
+        if matches!(args[i].as_str(), "-h" | "--help") {
+            println!("{USAGE}");
+            return;
+        }
+        let Some(v) = args.get(i + 1).cloned() else {
+            usage_error(format!("{} needs a value", args[i]))
+        };
+        let number = |name: &str| -> f64 {
+            match v.parse::<f64>() {
+                Ok(x) if x.is_finite() && x > 0.0 => x,
+                _ => usage_error(format!("{name} {v:?}: expected a positive number")),
+            }
+        };
         match args[i].as_str() {
-            "--seconds" => opts.seconds = v.parse().expect("--seconds S"),
-            "--rate" => opts.rate = v.parse().expect("--rate HZ"),
-            "--rss-every" => opts.rss_every = v.parse().expect("--rss-every S"),
+            "--seconds" => opts.seconds = number("--seconds"),
+            "--rate" => opts.rate = number("--rate"),
+            "--rss-every" => opts.rss_every = number("--rss-every"),
             "--ctrl" => opts.ctrl.push(v),
             "--phases" => phases = v,
             "--label" => label = v,
-            other => panic!(
-                "unknown argument {other} (--seconds S --rate HZ --phases bare,closed,timer,state,rclpy --rss-every S --ctrl name:=value --label TEXT)"
-            ),
+            other => usage_error(format!("unknown argument {other}")),
         }
         i += 2;
+    }
+    if let Some(bad) = phases
+        .split(',')
+        .find(|p| !matches!(*p, "bare" | "closed" | "timer" | "state" | "rclpy"))
+    {
+        usage_error(format!("unknown phase {bad:?}"));
     }
     println!(
         "loop_bench {label} rate {} Hz, {} s per phase, phases {phases}, controller extra {:?}; load average at start {}",
@@ -620,7 +641,7 @@ fn main() {
             "bare" => phase_bare(&opts),
             "timer" | "state" => phase_latency(&opts, phase),
             "rclpy" => phase_rclpy(&opts),
-            other => panic!("unknown phase {other}"),
+            other => unreachable!("phase {other} was checked above"),
         }
         println!("  (load average now {})", loadavg());
     }
