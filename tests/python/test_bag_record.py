@@ -205,10 +205,21 @@ def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, in
     # (seen: 2425 commands for 3856 states with 4 busy loops on 2 cores). What the recorder
     # received is checked exactly below (rclpy's samples, missed counts).
     assert 0.5 * n_js < len(msgs[nodes.COMMANDS]) < 2.0 * n_js, (len(msgs[nodes.COMMANDS]), n_js)
-    n_cmd = len(msgs[nodes.COMMANDS])
-    # Every 10 periods: the reference and error of the controller's, the end effector of the plant's.
-    for topic, n in ((nodes.REFERENCE, n_cmd), (nodes.TRACKING_ERROR, n_cmd), (nodes.END_EFFECTOR, n_js)):
-        assert 0.08 * n < len(msgs[topic]) < 0.12 * n, (topic, len(msgs[topic]), n)
+    # Every 10 periods: the reference and error of the controller's, the end effector of the
+    # plant's. Counted as their publishers sent them while the recorder received both topics:
+    # in the window between the later of the two first receptions and the earlier of the two
+    # last ones, what the bag holds plus the recorder's sequence gaps. A lagging recorder
+    # drops the 1 kHz topics' samples from their keep-last-10 writers, the 100 Hz ones
+    # rarely, and it is stopped mid-lag: recorded counts alone failed in a CI run with
+    # nothing else on the machine (mcap: 89 of 3652 commands missed, none of 435
+    # references, and the commands' tail lost after the last one received).
+    for topic, base in ((nodes.REFERENCE, nodes.COMMANDS), (nodes.TRACKING_ERROR, nodes.COMMANDS), (nodes.END_EFFECTOR, nodes.JOINT_STATES)):
+        lo = max(msgs[topic][0][0], msgs[base][0][0])
+        hi = min(msgs[topic][-1][0], msgs[base][-1][0])
+        n_topic = sum(lo <= t <= hi for t, _ in msgs[topic]) + missed.get(topic, 0)
+        n_base = sum(lo <= t <= hi for t, _ in msgs[base]) + missed.get(base, 0)
+        assert 0.08 * n_base < n_topic < 0.12 * n_base, (topic, n_topic, base, n_base, missed, (hi - lo) / 1e9)
+    assert abs(len(msgs[nodes.REFERENCE]) - len(msgs[nodes.TRACKING_ERROR])) <= 2, "one publisher, one decimation"
     n_diag = len(msgs[nodes.DIAGNOSTICS])  # 1 Hz from each node
     assert 2 * span - 3 <= n_diag <= 2 * span + 3, (n_diag, span)
 
@@ -251,8 +262,13 @@ def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, in
     between = set(commands[b_lo : b_hi + 1])
     not_in_bag = sum(1 for c in seen_all[s_lo : s_hi + 1] if c not in between)
     assert not_in_bag <= missed[nodes.COMMANDS], (storage, not_in_bag, s_hi - s_lo + 1, missed)
-    # The plant's applied effort is the controller's torque (a recorded command).
-    efforts = [tuple(m.effort) for _, m in js[len(js) // 10 :]]
+    # The plant's applied effort is the controller's torque (a recorded command). Up to 100 ms
+    # before the last command the recorder received: the recorder's command reader can lag its
+    # state reader by tens of ms, so the last states can carry torques whose commands were
+    # still on their way when it stopped (CI: 3 and 6 such efforts, with no gap in the
+    # recorder's command sequence numbers).
+    cmd_end = msgs[nodes.COMMANDS][-1][0] - 100_000_000
+    efforts = [tuple(m.effort) for t, m in js[len(js) // 10 :] if t <= cmd_end]
     applied = sum(1 for e in efforts if e in cmd_set)
     unknown = {e for e in efforts if e not in cmd_set}
     assert applied >= 0.8 * len(efforts) and len(unknown) <= missed[nodes.COMMANDS] + 1, (storage, applied, len(efforts), missed)
