@@ -6,17 +6,17 @@ tests/bench/dds_cache_census.patch prints (CENSUS_EVERY_S=60) into each node's l
 For each log (one process): for every topic cache whose sample count or payload bytes ever
 changed after the first minute, the count and bytes at every `--every-min` minutes, then the
 total payload bytes of all caches at the same minutes, and the total's last-half range."""
-import re, sys
+import argparse
+import re
 from collections import defaultdict
 
-args = sys.argv[1:]
-every = 5
-if "--every-min" in args:
-    i = args.index("--every-min")
-    every = int(args[i + 1])
-    del args[i:i + 2]
+ap = argparse.ArgumentParser()
+ap.add_argument("logs", nargs="+")
+ap.add_argument("--every-min", type=int, default=5, help="minutes between columns (5)")
+a = ap.parse_args()
+every = a.every_min
 pat = re.compile(r"^CENSUS (\d+) (\S+) (\d+) (\S+) n=(\d+) max=(\d+) bytes=(\d+)$")
-for log in args:
+for log in a.logs:
     rows = defaultdict(dict)  # topic -> t -> (n, max, bytes)
     exe = "?"
     for line in open(log, errors="replace"):

@@ -33,7 +33,7 @@ run() {  # seconds
         pkill -INT -P "$bench" -x plant_sim
         sleep 2
         kill -KILL "$bench" 2>/dev/null
-        wait' "$B/loop_bench" "$1" "$OUT" "$B"
+        wait "$bench" 2>/dev/null' "$B/loop_bench" "$1" "$OUT" "$B" 2>&1 | grep -v " Killed "
     # heaptrack (now nobody'"'"'s child) still writes its file after the controller died
     while pgrep -f "heaptrack -o $OUT/k$1 " >/dev/null; do sleep 1; done
 }

@@ -210,9 +210,12 @@ def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, in
     # in the window between the later of the two first receptions and the earlier of the two
     # last ones, what the bag holds plus the recorder's sequence gaps. A lagging recorder
     # drops the 1 kHz topics' samples from their keep-last-10 writers, the 100 Hz ones
-    # rarely, and it is stopped mid-lag: recorded counts alone failed in a CI run with
+    # rarely, and it is stopped mid-lag. Recorded counts alone failed in a CI run with
     # nothing else on the machine (mcap: 89 of 3652 commands missed, none of 435
-    # references, and the commands' tail lost after the last one received).
+    # references), and counts over the whole recording plus the gaps failed in a local run
+    # (403 references, 3169 commands): the gaps do not count the commands the recorder had
+    # not yet received when it stopped. The gaps (`missed`) are the whole recording's, so
+    # they can slightly overcount the window.
     for topic, base in ((nodes.REFERENCE, nodes.COMMANDS), (nodes.TRACKING_ERROR, nodes.COMMANDS), (nodes.END_EFFECTOR, nodes.JOINT_STATES)):
         lo = max(msgs[topic][0][0], msgs[base][0][0])
         hi = min(msgs[topic][-1][0], msgs[base][-1][0])
@@ -265,8 +268,8 @@ def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, in
     # The plant's applied effort is the controller's torque (a recorded command). Up to 100 ms
     # before the last command the recorder received: the recorder's command reader can lag its
     # state reader by tens of ms, so the last states can carry torques whose commands were
-    # still on their way when it stopped (CI: 3 and 6 such efforts, with no gap in the
-    # recorder's command sequence numbers).
+    # still on their way when it stopped (two local runs: 3 and 6 such efforts, with no gap
+    # in the recorder's command sequence numbers).
     cmd_end = msgs[nodes.COMMANDS][-1][0] - 100_000_000
     efforts = [tuple(m.effort) for t, m in js[len(js) // 10 :] if t <= cmd_end]
     applied = sum(1 for e in efforts if e in cmd_set)
