@@ -14,6 +14,8 @@
 //! - [`realtime`]: opt-in real-time settings of a loop thread (`FARC_RT_PRIORITY`, `FARC_CPU`,
 //!   `FARC_LOCK_MEMORY`).
 //! - [`sched`]: where a late iteration's time went (on CPU, run queue, blocked, taken outside).
+//! - [`stream`]: continuity of an input stream (samples lost by sequence number, gaps in time).
+//! - [`writes`]: failed writes by topic and reason.
 
 pub mod args;
 pub mod bootstrap;
@@ -23,5 +25,7 @@ pub mod memory;
 pub mod params;
 pub mod realtime;
 pub mod sched;
+pub mod stream;
 pub mod timing;
 pub mod topic;
+pub mod writes;

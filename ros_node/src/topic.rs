@@ -4,6 +4,21 @@
 use msgs::topics::{Qos, Reliability, Topic};
 use ros2_client::{Name, Node, Publisher, QosProfile, Subscription, qos};
 
+use crate::writes::{WriteFailure, WriteFailures};
+
+/// Why `Publisher::publish` failed, as counted in diagnostics.
+pub fn failure_reason<D>(e: &ros2_client::WriteError<D>) -> WriteFailure {
+    use ros2_client::WriteError as E;
+    match e {
+        E::WouldBlock { .. } => WriteFailure::WouldBlock,
+        E::Serialization { .. } => WriteFailure::Serialization,
+        E::Poisoned { .. } => WriteFailure::Poisoned,
+        E::Io(_) => WriteFailure::Io,
+        E::Internal { .. } => WriteFailure::Internal,
+        E::Middleware { .. } => WriteFailure::Middleware,
+    }
+}
+
 /// Errors creating an endpoint.
 #[derive(Debug, thiserror::Error)]
 pub enum TopicError {
@@ -92,4 +107,80 @@ where
         .map_err(create)?;
     node.create_subscription::<T::Msg>(&topic, Some(q))
         .map_err(create)
+}
+
+/// A publisher that counts every failed write by reason ([`WriteFailures`]) and logs the
+/// first of each second as a warning; nothing published is lost uncounted. Publishing
+/// allocates nothing here beyond what the DDS write does.
+pub struct CountedPublisher<M: serde::Serialize> {
+    publisher: Publisher<M>,
+    topic: String,
+    failures: WriteFailures,
+    log: crate::joints::Throttle,
+}
+
+impl<M: serde::Serialize> CountedPublisher<M> {
+    /// Wraps `publisher`, which writes to `topic` (the name after remapping).
+    pub fn new(publisher: Publisher<M>, topic: &str) -> Self {
+        CountedPublisher {
+            publisher,
+            topic: topic.to_string(),
+            failures: WriteFailures::default(),
+            log: crate::joints::Throttle::new(std::time::Duration::from_secs(1)),
+        }
+    }
+
+    /// Writes `msg`; on failure counts it and returns false.
+    pub fn publish(&mut self, msg: M) -> bool {
+        match self.publisher.publish(msg) {
+            Ok(()) => true,
+            Err(e) => {
+                self.failures.add(failure_reason(&e));
+                if let Some(s) = self.log.ready(std::time::Instant::now()) {
+                    log::warn!("write to {} failed: {e} ({s} more suppressed)", self.topic);
+                }
+                false
+            }
+        }
+    }
+
+    /// The topic written (after remapping).
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+
+    /// Failed writes so far.
+    pub fn failures(&self) -> WriteFailures {
+        self.failures
+    }
+}
+
+/// [`publisher`], counted.
+pub fn counted_publisher<T: Topic>(
+    node: &mut Node,
+    name: &str,
+    never_block: bool,
+) -> Result<CountedPublisher<T::Msg>, TopicError>
+where
+    T::Msg: ros2_client::Message + serde::Serialize,
+{
+    Ok(CountedPublisher::new(
+        publisher::<T>(node, name, never_block)?,
+        name,
+    ))
+}
+
+/// [`publisher_as`], counted.
+pub fn counted_publisher_as<T: Topic, M: msgs::fixed::SameBytesAs<T::Msg>>(
+    node: &mut Node,
+    name: &str,
+    never_block: bool,
+) -> Result<CountedPublisher<M>, TopicError>
+where
+    T::Msg: ros2_client::Message + serde::Serialize,
+{
+    Ok(CountedPublisher::new(
+        publisher_as::<T, M>(node, name, never_block)?,
+        name,
+    ))
 }

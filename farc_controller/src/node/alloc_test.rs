@@ -61,26 +61,24 @@ fn one_loop_iteration_allocates_nothing_on_our_side() {
             ros2_client::NodeOptions::new(),
         )
         .unwrap();
-    let io = LoopIo {
-        command_pub: ros_node::topic::publisher_as::<topics::EffortCommandsTopic, CommandMsg>(
-            &mut node,
-            topics::EFFORT_COMMANDS,
-            true,
-        )
-        .unwrap(),
-        reference_pub: ros_node::topic::publisher_as::<topics::ReferenceTopic, MonitorMsg>(
-            &mut node,
-            topics::REFERENCE,
-            true,
-        )
-        .unwrap(),
-        error_pub: ros_node::topic::publisher_as::<topics::TrackingErrorTopic, MonitorMsg>(
-            &mut node,
-            topics::TRACKING_ERROR,
-            true,
-        )
-        .unwrap(),
-    };
+    let io =
+        LoopIo {
+            command_pub: ros_node::topic::counted_publisher_as::<
+                topics::EffortCommandsTopic,
+                CommandMsg,
+            >(&mut node, topics::EFFORT_COMMANDS, true)
+            .unwrap(),
+            reference_pub: ros_node::topic::counted_publisher_as::<
+                topics::ReferenceTopic,
+                MonitorMsg,
+            >(&mut node, topics::REFERENCE, true)
+            .unwrap(),
+            error_pub: ros_node::topic::counted_publisher_as::<
+                topics::TrackingErrorTopic,
+                MonitorMsg,
+            >(&mut node, topics::TRACKING_ERROR, true)
+            .unwrap(),
+        };
     // A matched reader of the commands in the same participant, as a plant would be.
     let _reader = ros_node::topic::subscription::<topics::EffortCommandsTopic>(
         &mut node,

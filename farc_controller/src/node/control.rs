@@ -19,8 +19,11 @@ use msgs::{Clock, DiagnosticArray, DiagnosticStatus, Header, JointState, KeyValu
 use ros_node::joints::{JointStateMapper, MappedState, Throttle};
 use ros_node::params::{Changes, ParameterStore};
 use ros_node::sched::{StallCause, StallTotals};
+use ros_node::stream::{StreamMonitor, StreamTotals};
 use ros_node::timing::{LoopHistograms, LoopStats, LoopTimer, Summary, Tick};
-use ros2_client::{Publisher, Subscription};
+use ros_node::topic::CountedPublisher;
+use ros_node::writes::WriteFailures;
+use ros2_client::{Gid, Subscription};
 use tokio::sync::mpsc::UnboundedReceiver;
 use triple_buffer::{Input, Output, triple_buffer};
 
@@ -44,17 +47,37 @@ pub struct Subs {
 /// The publishers: the first three move into the control thread, the diagnostics publisher
 /// into the diagnostics thread.
 pub struct Io {
-    pub command_pub: Publisher<CommandMsg>,
-    pub reference_pub: Publisher<MonitorMsg>,
-    pub error_pub: Publisher<MonitorMsg>,
-    pub diagnostics_pub: Publisher<DiagnosticArray>,
+    pub command_pub: CountedPublisher<CommandMsg>,
+    pub reference_pub: CountedPublisher<MonitorMsg>,
+    pub error_pub: CountedPublisher<MonitorMsg>,
+    pub diagnostics_pub: CountedPublisher<DiagnosticArray>,
 }
 
 /// The control thread's publishers.
 pub struct LoopIo {
-    pub command_pub: Publisher<CommandMsg>,
-    pub reference_pub: Publisher<MonitorMsg>,
-    pub error_pub: Publisher<MonitorMsg>,
+    pub command_pub: CountedPublisher<CommandMsg>,
+    pub reference_pub: CountedPublisher<MonitorMsg>,
+    pub error_pub: CountedPublisher<MonitorMsg>,
+}
+
+impl LoopIo {
+    /// The topics of [`LoopIo::failures`], in that order.
+    fn topics(&self) -> [String; 3] {
+        [
+            self.command_pub.topic().to_string(),
+            self.reference_pub.topic().to_string(),
+            self.error_pub.topic().to_string(),
+        ]
+    }
+
+    /// Failed writes of the command, reference and tracking-error publishers.
+    fn failures(&self) -> [WriteFailures; 3] {
+        [
+            self.command_pub.failures(),
+            self.reference_pub.failures(),
+            self.error_pub.failures(),
+        ]
+    }
 }
 
 /// The latest accepted joint state, as the subscriber hands it to the loop.
@@ -91,7 +114,16 @@ pub struct Counters {
     non_finite: AtomicU64,
     no_velocity: AtomicU64,
     receive_errors: AtomicU64,
+    /// Continuity of the joint-state stream (lost samples, gaps in time), updated by the
+    /// subscriber for every sample received, read once a period by diagnostics.
+    state_stream: std::sync::Mutex<StreamTotals>,
+    /// The gap threshold of `state_stream` [ns]: [`STATE_GAP_PERIODS`] control periods.
+    state_gap_threshold_ns: AtomicI64,
 }
+
+/// A pause in the joint-state stream longer than this many control periods is a gap,
+/// counted and reported with its time in `/diagnostics` (`state_gap_*`).
+pub const STATE_GAP_PERIODS: u32 = 5;
 
 impl Counters {
     fn dropped(&self) -> u64 {
@@ -113,11 +145,37 @@ async fn state_task(
     let n = mapper.joints().len();
     let mut mapped = MappedState::zeros(n);
     let mut throttle = Throttle::new(Duration::from_secs(1));
+    let mut gap_log = Throttle::new(Duration::from_secs(1));
     let mut seq = 0u64;
+    let mut continuity =
+        StreamMonitor::<Gid>::new(counters.state_gap_threshold_ns.load(Ordering::Relaxed));
+    let started = Instant::now();
     let mut stream = std::pin::pin!(sub.async_stream());
     while let Some(item) = stream.next().await {
         let msg = match item {
-            Ok((msg, _info)) => msg,
+            Ok((msg, info)) => {
+                let (_, gap) = continuity.observe(
+                    info.publisher_gid(),
+                    info.sequence_number(),
+                    info.source_timestamp().map(|t| t.to_nanos()),
+                    started.elapsed().as_nanos() as i64,
+                    wall_ns(),
+                );
+                if let Ok(mut t) = counters.state_stream.lock() {
+                    *t = continuity.totals();
+                }
+                if let Some(g) = gap
+                    && let Some(s) = gap_log.ready(Instant::now())
+                {
+                    log::info!(
+                        "no joint state for {:.1} ms (written {} apart; {s} more gaps suppressed)",
+                        g.length_ns as f64 * 1e-6,
+                        g.source_step_ns
+                            .map_or("?".into(), |n| format!("{:.1} ms", n as f64 * 1e-6)),
+                    );
+                }
+                msg
+            }
             Err(e) => {
                 counters.receive_errors.fetch_add(1, Ordering::Relaxed);
                 if let Some(s) = throttle.ready(Instant::now()) {
@@ -195,7 +253,10 @@ pub struct DiagSnapshot {
     new_drops: u64,
     stale_periods: u64,
     step_failures: u64,
-    publish_failures: u64,
+    /// Failed writes of the command, reference and tracking-error publishers.
+    write_failures: [WriteFailures; 3],
+    /// Snapshots the diagnostics thread had no room for (it lags by 4 windows).
+    snapshots_dropped: u64,
     saturated_periods: u64,
     farc_delta: f64,
     farc_adaptive_max: f64,
@@ -223,7 +284,7 @@ pub struct ControlLoop {
     t0_wall: Option<Instant>,
     t0_sim: Option<i64>,
     step_failures: u64,
-    publish_failures: u64,
+    snapshots_dropped: u64,
     stale_periods: u64,
     periods: u64,
     saturated_periods: u64,
@@ -250,6 +311,10 @@ pub fn run(
     anyhow::ensure!(n <= MAX_JOINTS, "at most {MAX_JOINTS} joints");
     let (input, output) = triple_buffer(&StateSample::empty());
     let counters = Arc::new(Counters::default());
+    counters.state_gap_threshold_ns.store(
+        (f64::from(STATE_GAP_PERIODS) * 1e9 / f64::from(cfg.rate_hz)).round() as i64,
+        Ordering::Relaxed,
+    );
     let clock_ns = Arc::new(AtomicI64::new(i64::MIN));
     let (wake_tx, wake_rx) = sync_channel::<()>(256);
     let Subs {
@@ -274,20 +339,24 @@ pub fn run(
     } = io;
     let (diag_tx, diag_rx) = sync_channel::<DiagSnapshot>(4);
     let diag_counters = Arc::clone(&counters);
+    let loop_io = LoopIo {
+        command_pub,
+        reference_pub,
+        error_pub,
+    };
+    let loop_topics = loop_io.topics();
     let diag_handle = std::thread::Builder::new()
         .name("farc_diagnostics".into())
-        .spawn(move || diagnostics_thread(diag_rx, diagnostics_pub, diag_counters, hardware_id))?;
-    let mut lp = ControlLoop::new(
-        cfg,
-        LoopIo {
-            command_pub,
-            reference_pub,
-            error_pub,
-        },
-        output,
-        counters,
-        diag_tx,
-    )?;
+        .spawn(move || {
+            diagnostics_thread(
+                diag_rx,
+                diagnostics_pub,
+                diag_counters,
+                hardware_id,
+                loop_topics,
+            )
+        })?;
+    let mut lp = ControlLoop::new(cfg, loop_io, output, counters, diag_tx)?;
     let handle = std::thread::Builder::new()
         .name("farc_control".into())
         .spawn(move || {
@@ -310,21 +379,38 @@ pub fn run(
 }
 
 /// Formats and publishes the loop's diagnostics snapshots until the loop ends.
+/// `loop_topics`: the topics of the snapshot's `write_failures`, in order.
 fn diagnostics_thread(
     rx: Receiver<DiagSnapshot>,
-    publisher: Publisher<DiagnosticArray>,
+    mut publisher: CountedPublisher<DiagnosticArray>,
     counters: Arc<Counters>,
     hardware_id: String,
+    loop_topics: [String; 3],
 ) {
     while let Ok(snap) = rx.recv() {
         let mut msg = diagnostics_message(&snap, &counters, &hardware_id);
+        let own = publisher.failures();
+        let writes = loop_topics
+            .iter()
+            .map(String::as_str)
+            .zip(snap.write_failures.iter())
+            .chain(std::iter::once((publisher.topic(), &own)));
+        let values = &mut msg.status[0].values;
+        let total: u64 = snap
+            .write_failures
+            .iter()
+            .map(WriteFailures::total)
+            .sum::<u64>()
+            + own.total();
+        values.push(KeyValue::new("publish_failures", total.to_string()));
+        values.extend(
+            ros_node::writes::key_values(writes)
+                .into_iter()
+                .map(|(k, v)| KeyValue::new(k, v)),
+        );
         // The process's memory, measured here and not in the loop (mallinfo2 takes locks).
-        msg.status[0]
-            .values
-            .extend(ros_node::memory::MemoryUse::now().keys());
-        if publisher.publish(msg).is_err() {
-            log::debug!("diagnostics not published (send window full)");
-        }
+        values.extend(ros_node::memory::MemoryUse::now().keys());
+        publisher.publish(msg);
     }
 }
 
@@ -465,7 +551,10 @@ pub fn diagnostics_message(
             c.no_velocity.load(Ordering::Relaxed).to_string(),
         ),
         KeyValue::new("step_failures", snap.step_failures.to_string()),
-        KeyValue::new("publish_failures", snap.publish_failures.to_string()),
+        KeyValue::new(
+            "diagnostics_snapshots_dropped",
+            snap.snapshots_dropped.to_string(),
+        ),
         KeyValue::new("saturated_periods", snap.saturated_periods.to_string()),
         KeyValue::new("farc_delta", format!("{:.6}", snap.farc_delta)),
         KeyValue::new(
@@ -473,6 +562,16 @@ pub fn diagnostics_message(
             format!("{:.6}", snap.farc_adaptive_max),
         ),
     ]);
+    let stream = c.state_stream.lock().map(|t| *t).unwrap_or_default();
+    status.values.extend(
+        ros_node::stream::totals_key_values(
+            "state",
+            &stream,
+            c.state_gap_threshold_ns.load(Ordering::Relaxed),
+        )
+        .into_iter()
+        .map(|(k, v)| KeyValue::new(k, v)),
+    );
     DiagnosticArray {
         header: Header::new(Time::from_nanos(snap.stamp_ns), ""),
         status: vec![status],
@@ -535,7 +634,7 @@ impl ControlLoop {
             t0_wall: None,
             t0_sim: None,
             step_failures: 0,
-            publish_failures: 0,
+            snapshots_dropped: 0,
             stale_periods: 0,
             periods: 0,
             saturated_periods: 0,
@@ -676,19 +775,12 @@ impl ControlLoop {
     }
 
     /// Hand the prepared messages to DDS (RustDDS serializes and sends them).
+    /// Failures are counted by each publisher, by reason.
     fn send(&mut self, monitor: bool) {
-        if self.io.command_pub.publish(self.command).is_err() {
-            self.publish_failures += 1;
-        }
-        if monitor
-            && (self
-                .io
-                .reference_pub
-                .publish(self.reference_msg.clone())
-                .is_err()
-                || self.io.error_pub.publish(self.error_msg.clone()).is_err())
-        {
-            self.publish_failures += 1;
+        self.io.command_pub.publish(self.command);
+        if monitor {
+            self.io.reference_pub.publish(self.reference_msg.clone());
+            self.io.error_pub.publish(self.error_msg.clone());
         }
     }
 
@@ -746,7 +838,8 @@ impl ControlLoop {
             new_drops,
             stale_periods: self.stale_periods,
             step_failures: self.step_failures,
-            publish_failures: self.publish_failures,
+            write_failures: self.io.failures(),
+            snapshots_dropped: self.snapshots_dropped,
             saturated_periods: self.saturated_periods,
             farc_delta: st.delta,
             farc_adaptive_max: st.max_abs(),
@@ -754,7 +847,7 @@ impl ControlLoop {
         stats.reset();
         match self.diag_tx.try_send(snap) {
             Ok(()) | Err(TrySendError::Disconnected(_)) => {}
-            Err(TrySendError::Full(_)) => self.publish_failures += 1,
+            Err(TrySendError::Full(_)) => self.snapshots_dropped += 1,
         }
     }
 

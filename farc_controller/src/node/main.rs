@@ -67,7 +67,7 @@ fn main() -> Result<()> {
         },
     };
     let io = control::Io {
-        command_pub: ros_node::topic::publisher_as::<
+        command_pub: ros_node::topic::counted_publisher_as::<
             topics::EffortCommandsTopic,
             control::CommandMsg,
         >(
@@ -75,17 +75,19 @@ fn main() -> Result<()> {
             &s.ros.remap_topic(topics::EFFORT_COMMANDS),
             true,
         )?,
-        reference_pub: ros_node::topic::publisher_as::<topics::ReferenceTopic, control::MonitorMsg>(
-            &mut s.node,
-            &s.ros.remap_topic(topics::REFERENCE),
-            true,
-        )?,
-        error_pub: ros_node::topic::publisher_as::<topics::TrackingErrorTopic, control::MonitorMsg>(
+        reference_pub: ros_node::topic::counted_publisher_as::<
+            topics::ReferenceTopic,
+            control::MonitorMsg,
+        >(&mut s.node, &s.ros.remap_topic(topics::REFERENCE), true)?,
+        error_pub: ros_node::topic::counted_publisher_as::<
+            topics::TrackingErrorTopic,
+            control::MonitorMsg,
+        >(
             &mut s.node,
             &s.ros.remap_topic(topics::TRACKING_ERROR),
             true,
         )?,
-        diagnostics_pub: ros_node::topic::publisher::<topics::DiagnosticsTopic>(
+        diagnostics_pub: ros_node::topic::counted_publisher::<topics::DiagnosticsTopic>(
             &mut s.node,
             &s.ros.remap_topic(topics::DIAGNOSTICS),
             true,

@@ -47,13 +47,13 @@ fn main() -> Result<()> {
         command_qos,
     )?;
     let io = sim::Io {
-        state_pub: ros_node::topic::publisher::<topics::JointStatesTopic>(
+        state_pub: ros_node::topic::counted_publisher::<topics::JointStatesTopic>(
             &mut s.node,
             &s.ros.remap_topic(topics::JOINT_STATES),
             !cfg.lockstep,
         )?,
         clock_pub: if cfg.lockstep {
-            Some(ros_node::topic::publisher::<topics::ClockTopic>(
+            Some(ros_node::topic::counted_publisher::<topics::ClockTopic>(
                 &mut s.node,
                 &s.ros.remap_topic(topics::CLOCK),
                 false,
@@ -61,17 +61,17 @@ fn main() -> Result<()> {
         } else {
             None
         },
-        odometry_pub: ros_node::topic::publisher::<topics::BaseOdometryTopic>(
+        odometry_pub: ros_node::topic::counted_publisher::<topics::BaseOdometryTopic>(
             &mut s.node,
             &s.ros.remap_topic(topics::BASE_ODOMETRY),
             true,
         )?,
-        end_effector_pub: ros_node::topic::publisher::<topics::EndEffectorTopic>(
+        end_effector_pub: ros_node::topic::counted_publisher::<topics::EndEffectorTopic>(
             &mut s.node,
             &s.ros.remap_topic(topics::END_EFFECTOR),
             true,
         )?,
-        diagnostics_pub: ros_node::topic::publisher::<topics::DiagnosticsTopic>(
+        diagnostics_pub: ros_node::topic::counted_publisher::<topics::DiagnosticsTopic>(
             &mut s.node,
             &s.ros.remap_topic(topics::DIAGNOSTICS),
             true,
@@ -83,7 +83,14 @@ fn main() -> Result<()> {
     let (tx, rx) = std::sync::mpsc::sync_channel::<sim::Command>(16);
     let n = cfg.joints.len();
     anyhow::ensure!(n <= sim::MAX_JOINTS, "at most {} joints", sim::MAX_JOINTS);
-    runtime.spawn(sim::command_task(command_sub, n, tx, Arc::clone(&counters)));
+    let gap_threshold_ns = sim::command_gap_threshold_ns(cfg.rate_hz);
+    runtime.spawn(sim::command_task(
+        command_sub,
+        n,
+        tx,
+        Arc::clone(&counters),
+        gap_threshold_ns,
+    ));
     log::info!(
         "{}: {} joints {:?}, {} model, {} Hz{}",
         s.node.fully_qualified_name(),

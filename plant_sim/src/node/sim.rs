@@ -15,7 +15,9 @@ use msgs::{
 use plant_sim::{Mode, Plant};
 use ros_node::joints::{Throttle, check_command};
 use ros_node::params::{Changes, ParameterStore};
-use ros2_client::{Publisher, Subscription};
+use ros_node::stream::{StreamMonitor, StreamTotals};
+use ros_node::topic::CountedPublisher;
+use ros2_client::{Gid, Subscription};
 use tokio::sync::mpsc::UnboundedReceiver;
 
 use crate::config::Config;
@@ -31,11 +33,39 @@ pub struct Command {
 
 /// The publishers, owned by the simulation thread.
 pub struct Io {
-    pub state_pub: Publisher<JointState>,
-    pub clock_pub: Option<Publisher<Clock>>,
-    pub odometry_pub: Publisher<Odometry>,
-    pub end_effector_pub: Publisher<PointStamped>,
-    pub diagnostics_pub: Publisher<DiagnosticArray>,
+    pub state_pub: CountedPublisher<JointState>,
+    pub clock_pub: Option<CountedPublisher<Clock>>,
+    pub odometry_pub: CountedPublisher<Odometry>,
+    pub end_effector_pub: CountedPublisher<PointStamped>,
+    pub diagnostics_pub: CountedPublisher<DiagnosticArray>,
+}
+
+impl Io {
+    /// `write_failures/<topic>` keys of every publisher, `write_failure_reasons`, and their
+    /// total as `publish_failures`.
+    fn failure_keys(&self) -> Vec<KeyValue> {
+        let mut pubs = vec![(self.state_pub.topic(), self.state_pub.failures())];
+        if let Some(c) = &self.clock_pub {
+            pubs.push((c.topic(), c.failures()));
+        }
+        pubs.push((self.odometry_pub.topic(), self.odometry_pub.failures()));
+        pubs.push((
+            self.end_effector_pub.topic(),
+            self.end_effector_pub.failures(),
+        ));
+        pubs.push((
+            self.diagnostics_pub.topic(),
+            self.diagnostics_pub.failures(),
+        ));
+        let total: u64 = pubs.iter().map(|(_, f)| f.total()).sum();
+        let mut keys = vec![KeyValue::new("publish_failures", total.to_string())];
+        keys.extend(
+            ros_node::writes::key_values(pubs.iter().map(|(t, f)| (*t, f)))
+                .into_iter()
+                .map(|(k, v)| KeyValue::new(k, v)),
+        );
+        keys
+    }
 }
 
 /// Command counters.
@@ -46,21 +76,51 @@ pub struct Counters {
     pub non_finite: AtomicU64,
     pub receive_errors: AtomicU64,
     pub overflow: AtomicU64,
+    /// Continuity of the command stream (lost samples, gaps in time).
+    pub command_stream: std::sync::Mutex<StreamTotals>,
+}
+
+/// A pause in the command stream longer than this many periods (of the plant's
+/// `rate_hz`) is a gap, counted and reported with its time (`command_gap_*`).
+pub const COMMAND_GAP_PERIODS: u32 = 5;
+
+/// [`COMMAND_GAP_PERIODS`] periods at `rate_hz` [ns].
+pub fn command_gap_threshold_ns(rate_hz: u32) -> i64 {
+    (f64::from(COMMAND_GAP_PERIODS) * 1e9 / f64::from(rate_hz)).round() as i64
 }
 
 /// Receives commands, checks them (forward_command_controller's rules: wrong length or a
 /// non-finite value is dropped with a throttled warning) and hands them to the simulation.
+/// `gap_threshold_ns`: see [`COMMAND_GAP_PERIODS`].
 pub async fn command_task(
     sub: Subscription<Float64MultiArray>,
     n: usize,
     tx: SyncSender<Command>,
     counters: Arc<Counters>,
+    gap_threshold_ns: i64,
 ) {
     let mut throttle = Throttle::new(Duration::from_secs(1));
+    let mut continuity = StreamMonitor::<Gid>::new(gap_threshold_ns);
+    let started = Instant::now();
     let mut stream = std::pin::pin!(sub.async_stream());
     while let Some(item) = stream.next().await {
         let msg = match item {
-            Ok((m, _)) => m,
+            Ok((m, info)) => {
+                let wall = std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map_or(0, |d| d.as_nanos() as i64);
+                continuity.observe(
+                    info.publisher_gid(),
+                    info.sequence_number(),
+                    info.source_timestamp().map(|t| t.to_nanos()),
+                    started.elapsed().as_nanos() as i64,
+                    wall,
+                );
+                if let Ok(mut t) = counters.command_stream.lock() {
+                    *t = continuity.totals();
+                }
+                m
+            }
             Err(e) => {
                 counters.receive_errors.fetch_add(1, Ordering::Relaxed);
                 if let Some(s) = throttle.ready(Instant::now()) {
@@ -106,7 +166,6 @@ pub struct Sim {
     published: u64,
     timeouts: u64,
     integration_failures: u64,
-    publish_failures: u64,
     overruns: u64,
     holding_zero: bool,
     diag_due: Instant,
@@ -140,7 +199,6 @@ impl Sim {
             published: 0,
             timeouts: 0,
             integration_failures: 0,
-            publish_failures: 0,
             overruns: 0,
             holding_zero: true,
             diag_due: Instant::now(),
@@ -245,13 +303,9 @@ impl Sim {
             velocity: self.plant.qd().to_vec(),
             effort: self.tau.clone(),
         };
-        if self.io.state_pub.publish(js).is_err() {
-            self.publish_failures += 1;
-        }
-        if let Some(clock) = &self.io.clock_pub
-            && clock.publish(Clock { clock: stamp }).is_err()
-        {
-            self.publish_failures += 1;
+        self.io.state_pub.publish(js);
+        if let Some(clock) = &mut self.io.clock_pub {
+            clock.publish(Clock { clock: stamp });
         }
         self.published += 1;
         if !self.published.is_multiple_of(u64::from(self.cfg.aux_every)) {
@@ -272,9 +326,7 @@ impl Sim {
             odom.twist.twist.linear.x = c * vx + s * vy;
             odom.twist.twist.linear.y = -s * vx + c * vy;
             odom.twist.twist.angular.z = w;
-            if self.io.odometry_pub.publish(odom).is_err() {
-                self.publish_failures += 1;
-            }
+            self.io.odometry_pub.publish(odom);
         }
         if self.cfg.publish_end_effector {
             let [x, y] = self.plant.end_effector_in_base();
@@ -282,9 +334,7 @@ impl Sim {
                 header: Header::new(stamp, "arm_base"),
                 point: Point { x, y, z: 0.0 },
             };
-            if self.io.end_effector_pub.publish(ee).is_err() {
-                self.publish_failures += 1;
-            }
+            self.io.end_effector_pub.publish(ee);
         }
     }
 
@@ -338,10 +388,20 @@ impl Sim {
                 "integration_failures",
                 self.integration_failures.to_string(),
             ),
-            KeyValue::new("publish_failures", self.publish_failures.to_string()),
             KeyValue::new("overruns", self.overruns.to_string()),
             KeyValue::new("mode_switches", self.mode_switches.to_string()),
         ];
+        status.values.extend(self.io.failure_keys());
+        let stream = c.command_stream.lock().map(|t| *t).unwrap_or_default();
+        status.values.extend(
+            ros_node::stream::totals_key_values(
+                "command",
+                &stream,
+                self.command_gap_threshold_ns(),
+            )
+            .into_iter()
+            .map(|(k, v)| KeyValue::new(k, v)),
+        );
         status
             .values
             .extend(ros_node::memory::MemoryUse::now().keys());
@@ -349,9 +409,12 @@ impl Sim {
             header: Header::new(self.stamp(), ""),
             status: vec![status],
         };
-        if self.io.diagnostics_pub.publish(msg).is_err() {
-            self.publish_failures += 1;
-        }
+        self.io.diagnostics_pub.publish(msg);
+    }
+
+    /// The command stream's gap threshold [ns].
+    pub fn command_gap_threshold_ns(&self) -> i64 {
+        command_gap_threshold_ns(self.cfg.rate_hz)
     }
 
     fn take(&mut self, cmd: &Command) {
