@@ -75,8 +75,8 @@ pub struct StreamTotals {
     pub gaps: u64,
     /// Of those, gaps whose delivery part ([`Gap::delivery_ns`]) alone exceeds it.
     pub delivery_gaps: u64,
-    /// Longest gap so far [ns] (0 if none).
-    pub max_gap_ns: i64,
+    /// The longest gap so far.
+    pub longest_gap: Option<Gap>,
     /// The latest gap longer than the threshold.
     pub last_gap: Option<Gap>,
 }
@@ -141,7 +141,13 @@ impl<W: Copy + Eq> StreamMonitor<W> {
             if g.delivery_ns() > self.gap_threshold_ns {
                 self.totals.delivery_gaps += 1;
             }
-            self.totals.max_gap_ns = self.totals.max_gap_ns.max(g.length_ns);
+            if self
+                .totals
+                .longest_gap
+                .is_none_or(|l| g.length_ns > l.length_ns)
+            {
+                self.totals.longest_gap = Some(g);
+            }
             self.totals.last_gap = Some(g);
         }
         let continuity = match self
@@ -195,16 +201,21 @@ impl<W: Copy + Eq> StreamMonitor<W> {
 /// The `/diagnostics` keys of a stream's totals, each prefixed with `prefix` (e.g.
 /// `state`): `<prefix>_samples_missed`, `<prefix>_samples_repeated`, `<prefix>_writers`,
 /// `<prefix>_gaps` (longer than `<prefix>_gap_threshold_ms`), `<prefix>_delivery_gaps` (of
-/// those, the ones not explained by the writer writing late), `<prefix>_gap_max_ms`, and of
-/// the latest gap `<prefix>_gap_last_ms`, `<prefix>_gap_last_source_ms` (the writer's own
-/// step over it) and `<prefix>_gap_last_at` (Unix time of its end, s); `none` before any.
+/// those, the ones not explained by the writer writing late), and of the longest (`max`) and
+/// the latest (`last`) gap: `<prefix>_gap_<which>_ms`, `<prefix>_gap_<which>_source_ms` (the
+/// writer's own step over it) and `<prefix>_gap_<which>_at` (Unix time of its end, s);
+/// `none` before any.
 pub fn totals_key_values(
     prefix: &str,
     t: &StreamTotals,
     gap_threshold_ns: i64,
 ) -> Vec<(String, String)> {
     let ms = |ns: i64| format!("{:.3}", ns as f64 * 1e-6);
-    vec![
+    let at = |g: &Gap| {
+        let ms = g.ended_at_unix_ns.div_euclid(1_000_000);
+        format!("{}.{:03}", ms.div_euclid(1000), ms.rem_euclid(1000))
+    };
+    let mut kv = vec![
         (format!("{prefix}_samples_missed"), t.missed.to_string()),
         (format!("{prefix}_samples_repeated"), t.repeated.to_string()),
         (format!("{prefix}_writers"), t.writers.to_string()),
@@ -214,25 +225,22 @@ pub fn totals_key_values(
             format!("{prefix}_delivery_gaps"),
             t.delivery_gaps.to_string(),
         ),
-        (format!("{prefix}_gap_max_ms"), ms(t.max_gap_ns)),
-        (
-            format!("{prefix}_gap_last_ms"),
-            t.last_gap.map_or("none".into(), |g| ms(g.length_ns)),
-        ),
-        (
-            format!("{prefix}_gap_last_source_ms"),
-            t.last_gap
-                .and_then(|g| g.source_step_ns)
-                .map_or("none".into(), ms),
-        ),
-        (
-            format!("{prefix}_gap_last_at"),
-            t.last_gap.map_or("none".into(), |g| {
-                let ms = g.ended_at_unix_ns.div_euclid(1_000_000);
-                format!("{}.{:03}", ms.div_euclid(1000), ms.rem_euclid(1000))
-            }),
-        ),
-    ]
+    ];
+    for (which, gap) in [("max", t.longest_gap), ("last", t.last_gap)] {
+        kv.push((
+            format!("{prefix}_gap_{which}_ms"),
+            gap.map_or("none".into(), |g| ms(g.length_ns)),
+        ));
+        kv.push((
+            format!("{prefix}_gap_{which}_source_ms"),
+            gap.and_then(|g| g.source_step_ns).map_or("none".into(), ms),
+        ));
+        kv.push((
+            format!("{prefix}_gap_{which}_at"),
+            gap.map_or("none".into(), |g| at(&g)),
+        ));
+    }
+    kv
 }
 
 #[cfg(test)]
@@ -328,7 +336,7 @@ mod tests {
         m.observe(1, 4, None, 61 * MS, 1_061 * MS);
         m.observe(1, 5, None, 70 * MS, 1_070 * MS);
         let t = m.totals();
-        assert_eq!((t.gaps, t.max_gap_ns), (2, 55 * MS));
+        assert_eq!((t.gaps, t.longest_gap.unwrap().length_ns), (2, 55 * MS));
         assert_eq!(t.last_gap.unwrap().length_ns, 9 * MS);
     }
 
@@ -360,6 +368,7 @@ mod tests {
             kv.iter().find(|(key, _)| key == k).unwrap().1.clone()
         };
         assert_eq!(get(&kv, "state_gap_last_at"), "none");
+        assert_eq!(get(&kv, "state_gap_max_ms"), "none");
         assert_eq!(get(&kv, "state_gap_threshold_ms"), "5.000");
         m.observe(1u8, 1, Some(0), 0, 0);
         m.observe(1, 3, Some(2 * MS), 20 * MS, 1_700_000_000_123 * MS);
@@ -371,6 +380,15 @@ mod tests {
         assert_eq!(get(&kv, "state_gap_last_at"), "1700000000.123");
         assert_eq!(get(&kv, "state_gap_last_source_ms"), "2.000");
         assert_eq!(get(&kv, "state_delivery_gaps"), "1");
-        assert_eq!(kv.len(), 10);
+        assert_eq!(get(&kv, "state_gap_max_at"), "1700000000.123");
+        assert_eq!(get(&kv, "state_gap_max_source_ms"), "2.000");
+        assert_eq!(kv.len(), 12);
+        // A shorter, later gap becomes the last; the longest stays.
+        m.observe(1, 4, Some(3 * MS), 30 * MS, 1_700_000_001_000 * MS);
+        let kv = totals_key_values("state", &m.totals(), m.gap_threshold_ns());
+        assert_eq!(get(&kv, "state_gap_last_ms"), "10.000");
+        assert_eq!(get(&kv, "state_gap_last_at"), "1700000001.000");
+        assert_eq!(get(&kv, "state_gap_max_ms"), "20.000");
+        assert_eq!(get(&kv, "state_gap_max_at"), "1700000000.123");
     }
 }

@@ -79,7 +79,8 @@ def main() -> int:
 
         def gaps() -> tuple[int, int, float]:
             k = nodes.kv(peer.diagnostics("/farc_controller")[-1][1])
-            return int(k["state_gaps"]), int(k["state_delivery_gaps"]), float(k["state_gap_max_ms"])
+            longest = k["state_gap_max_ms"]
+            return int(k["state_gaps"]), int(k["state_delivery_gaps"]), 0.0 if longest == "none" else float(longest)
 
         print(f"binaries: {bins}")
         print("window        gaps  delivery_gaps  max_gap_so_far_ms  states_published")

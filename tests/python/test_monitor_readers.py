@@ -14,7 +14,9 @@ How each is measured, in the same run:
   writer (``state_samples_missed`` in the controller, ``command_samples_missed`` in the
   plant, from ``/diagnostics``) does not grow while the reader is there;
 * no failed write: ``write_failures/<topic>`` of both nodes stay 0, and neither log has a
-  WARN or ERROR line (RustDDS logs each timed-out write as a warning);
+  WARN or ERROR line (RustDDS logs each timed-out write as a warning). A write that fails
+  is given no sequence number (RustDDS numbers a sample when it admits it), so it leaves no
+  gap at the receiver: the two counters together cover every sample the loop produced;
 * tracking unchanged: the RMS of ``/farc_controller/tracking_error`` over the reader's
   window against the same length just before it started.
 """
@@ -251,3 +253,33 @@ def test_a_sigstopped_monitor_costs_the_loop_nothing_and_reads_again_after_sigco
         summary = reader.stop()
     assert_correct_stream(summary, "stopped and continued reader")
     check_loop_untouched(peer, err, before, baseline, window, [plant, ctrl])
+
+
+def test_a_paused_plant_shows_in_the_controller_as_a_state_gap_with_its_time(launch, peer):
+    """The controller's diagnostics report a pause of its state stream: its length, when it
+    ended, and that it was the writer that paused (the plant's own step over the gap is as
+    long as the gap), not delivery."""
+    plant, ctrl, err = start_loop(launch, peer)
+    t_stop = time.time()
+    plant.send_signal(signal.SIGSTOP)
+    time.sleep(0.3)
+    plant.send_signal(signal.SIGCONT)
+    t_cont = time.time()
+    status = nodes.kv(
+        peer.wait_diagnostic(
+            "/farc_controller",
+            lambda k: k.get("state_gap_max_ms", "none") != "none" and float(k["state_gap_max_ms"]) >= 250.0,
+            10.0,
+            since=time.monotonic(),
+            what="the pause as the controller's longest state gap",
+        )
+    )
+    length = float(status["state_gap_max_ms"])
+    ended = float(status["state_gap_max_at"])
+    source = float(status["state_gap_max_source_ms"])
+    assert 250.0 <= length < 2000.0, status
+    # It ended when the plant went on (the first state after SIGCONT), to within scheduling.
+    assert t_stop + 0.25 <= ended <= t_cont + 1.0, (t_stop, t_cont, status)
+    # The plant wrote nothing while stopped: its own step covers the gap, so it is the
+    # writer's gap (a delivery gap would show a source step of about one period).
+    assert source >= 0.8 * length, status
