@@ -614,6 +614,7 @@ pub fn analyse(path: &Path, opts: &Options) -> Result<Report, AnalysisError> {
             delta: farc("farc_delta"),
             s: 0.0,
             adaptive_max: farc("farc_adaptive_max"),
+            adaptive: Default::default(),
         });
     }
     if rows.is_empty() {

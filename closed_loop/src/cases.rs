@@ -1,7 +1,7 @@
 //! Named controllers and the standard cases of the paper reproduction, shared by the
 //! command line, the study and the tests.
 
-use farc_controller::{FarcParams, PdParams};
+use farc_controller::{FarcParams, PdParams, Robustness};
 use serde::{Deserialize, Serialize};
 
 use crate::runner::ControllerSpec;
@@ -14,6 +14,9 @@ pub enum Named {
     Farc,
     /// FARC exactly as printed with Table 2 (eps = 0.001, no projections).
     FarcPrinted,
+    /// The default variant before issue 14: eps = 0.1 and clips (delta >= 1e-3,
+    /// eps_hat <= 10, |theta_i| <= 1e3), anti-windup on theta only. For comparison.
+    FarcClipped,
     /// The paper's PD: kp = 250, kd = 25, ground gravity term.
     Pd,
     /// A plain PD with FARC's effective gains kp = beta Lambda = 25000, kd = beta = 500.
@@ -21,9 +24,10 @@ pub enum Named {
 }
 
 impl Named {
-    pub const ALL: [Named; 4] = [
+    pub const ALL: [Named; 5] = [
         Named::Farc,
         Named::FarcPrinted,
+        Named::FarcClipped,
         Named::Pd,
         Named::PdEffective,
     ];
@@ -32,6 +36,7 @@ impl Named {
         match self {
             Named::Farc => "FARC (default)",
             Named::FarcPrinted => "FARC (as printed)",
+            Named::FarcClipped => "FARC (clipped, before #14)",
             Named::Pd => "PD + gravity (paper)",
             Named::PdEffective => "PD kp=25000 kd=500",
         }
@@ -41,6 +46,7 @@ impl Named {
         match self {
             Named::Farc => "farc",
             Named::FarcPrinted => "farc_printed",
+            Named::FarcClipped => "farc_clipped",
             Named::Pd => "pd",
             Named::PdEffective => "pd_effective",
         }
@@ -50,11 +56,14 @@ impl Named {
     pub fn spec(self, torque_limit: Option<f64>) -> ControllerSpec {
         let lim = torque_limit.unwrap_or(f64::INFINITY);
         match self {
-            Named::Farc | Named::FarcPrinted => {
-                let mut p = if self == Named::Farc {
-                    FarcParams::paper(2)
-                } else {
-                    FarcParams::paper_as_printed(2)
+            Named::Farc | Named::FarcPrinted | Named::FarcClipped => {
+                let mut p = match self {
+                    Named::Farc => FarcParams::paper(2),
+                    Named::FarcClipped => FarcParams {
+                        robustness: Robustness::clipped(),
+                        ..FarcParams::paper(2)
+                    },
+                    _ => FarcParams::paper_as_printed(2),
                 };
                 p.torque_limit = vec![lim; 2];
                 ControllerSpec::Farc(Box::new(p))

@@ -14,7 +14,7 @@
 //! Everything is deterministic: the same scenario and seed give bit-identical rows.
 
 use farc_controller::{
-    Controller, FarcLaw, FarcParams, PdController, PdParams, RefSample, Trajectory,
+    AdaptiveNorms, Controller, FarcLaw, FarcParams, PdController, PdParams, RefSample, Trajectory,
     TrajectoryConfig,
 };
 use nalgebra::DMatrix;
@@ -34,6 +34,9 @@ pub enum Schedule {
     Space,
     /// Ground until `switch_at` [s], then free-floating (launch to orbit).
     GroundThenSpace { switch_at: f64 },
+    /// Ground for `period` [s], then orbit for `period`, then ground again, ... (space to
+    /// ground clamps the base where it is).
+    Alternating { period: f64 },
 }
 
 impl Schedule {
@@ -43,6 +46,13 @@ impl Schedule {
             Schedule::Space => Mode::Space,
             Schedule::GroundThenSpace { switch_at } if t >= switch_at => Mode::Space,
             Schedule::GroundThenSpace { .. } => Mode::Ground,
+            Schedule::Alternating { period } => {
+                if ((t / period).floor() as i64) % 2 == 0 {
+                    Mode::Ground
+                } else {
+                    Mode::Space
+                }
+            }
         }
     }
 
@@ -51,6 +61,7 @@ impl Schedule {
             Schedule::Ground => "ground".into(),
             Schedule::Space => "space".into(),
             Schedule::GroundThenSpace { switch_at } => format!("switch@{switch_at}s"),
+            Schedule::Alternating { period } => format!("alternate@{period}s"),
         }
     }
 }
@@ -63,6 +74,34 @@ pub struct Noise {
     /// Standard deviation on each joint rate [rad/s].
     pub qd_std: f64,
     pub seed: u64,
+}
+
+/// What the live loop meets, injected offline (`Scenario::disturbances`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Disturbance {
+    /// A gap in the state stream over `[from, from + duration)` [s]: the controller keeps
+    /// stepping on the measurement taken at `from` (as a node does with the last sample in
+    /// its input box), while the plant moves on.
+    Hold { from: f64, duration: f64 },
+    /// A burst of wildly wrong but finite states over `[from, from + duration)`: the
+    /// controller sees `q` uniform in `[-q_amp, q_amp]` [rad] and `qd` uniform in
+    /// `[-qd_amp, qd_amp]` [rad/s], independently every period (seeded, deterministic).
+    Garbage {
+        from: f64,
+        duration: f64,
+        q_amp: f64,
+        qd_amp: f64,
+    },
+    /// The controller restarts at `at` [s]: a fresh law (initial adaptive state), and its
+    /// trajectory time starts again from 0, as a restarted node does.
+    Restart { at: f64 },
+}
+
+impl Disturbance {
+    fn active(from: f64, duration: f64, t: f64) -> bool {
+        t >= from - 1e-9 && t < from + duration - 1e-9
+    }
 }
 
 /// The controller to run.
@@ -112,6 +151,8 @@ pub struct Scenario {
     /// Compare the fuzzy estimates with the plant's true U(x), W(x) (costs a few solves per
     /// period).
     pub analyze_approximation: bool,
+    /// Disturbances of the live loop, injected (none in the paper's setting).
+    pub disturbances: Vec<Disturbance>,
 }
 
 impl Scenario {
@@ -130,6 +171,7 @@ impl Scenario {
             arm: ArmParams::paper(),
             trajectory: TrajectoryConfig::default(),
             analyze_approximation: false,
+            disturbances: Vec::new(),
         }
     }
 
@@ -164,6 +206,8 @@ pub struct Row {
     pub delta: f64,
     pub s: f64,
     pub adaptive_max: f64,
+    /// FARC: the sizes of its adaptive state after this period's update. PD: zeros.
+    pub adaptive: AdaptiveNorms,
 }
 
 impl Row {
@@ -238,6 +282,8 @@ pub struct RunSummary {
     pub delta_nonpositive_at: Option<f64>,
     /// Peak |tau| over the whole run, per joint [N m].
     pub tau_peak: Vec<f64>,
+    /// FARC: peaks of every part of the adaptive state over the run (`delta`: its minimum).
+    pub adaptive_peak: AdaptiveNorms,
 }
 
 /// Divergence thresholds: beyond these the run is declared diverged and stopped.
@@ -310,6 +356,7 @@ pub fn run_with(
         delta: 0.0,
         s: 0.0,
         adaptive_max: 0.0,
+        adaptive: AdaptiveNorms::default(),
     };
     let mut summary = RunSummary {
         n,
@@ -321,14 +368,30 @@ pub fn run_with(
         delta_end: f64::NAN,
         delta_nonpositive_at: None,
         tau_peak: vec![0.0; n],
+        adaptive_peak: AdaptiveNorms::empty(),
     };
     let mut approx = ApproxStats::default();
     let mut u_true = vec![0.0; n];
     let mut w_true = DMatrix::zeros(n, n);
     let link_lengths: Vec<f64> = scenario.arm.links.iter().map(|l| l.length()).collect();
+    // Disturbances: their own random stream, so the noise sequence does not change.
+    let mut garbage_rng =
+        ChaCha8Rng::seed_from_u64(scenario.noise.map_or(0, |n| n.seed) ^ 0x9e37_79b9_7f4a_7c15);
+    let mut held: Option<(Vec<f64>, Vec<f64>)> = None;
+    let mut garbage = (vec![0.0; n], vec![0.0; n]);
+    // Trajectory time origin (moved by a controller restart).
+    let mut t_ref0 = 0.0;
 
     for k in 0..scenario.periods() {
         let t = k as f64 * dt;
+        for d in &scenario.disturbances {
+            if let Disturbance::Restart { at } = *d
+                && (t - at).abs() < 0.5 * dt
+            {
+                controller = spec.build()?;
+                t_ref0 = t;
+            }
+        }
         let mode = scenario.schedule.mode_at(t);
         if mode != plant.mode() {
             plant.set_mode(mode);
@@ -345,9 +408,39 @@ pub fn run_with(
             head = (head + 1) % depth;
         }
         // The oldest entry is the one `delay` periods back (for k < delay, the initial state).
-        let (q_meas, qd_meas) = &line[head % depth];
+        let (mut q_meas, mut qd_meas) = (&line[head % depth].0, &line[head % depth].1);
+        let mut holding = false;
+        for d in &scenario.disturbances {
+            match *d {
+                Disturbance::Hold { from, duration } if Disturbance::active(from, duration, t) => {
+                    holding = true;
+                }
+                Disturbance::Garbage {
+                    from,
+                    duration,
+                    q_amp,
+                    qd_amp,
+                } if Disturbance::active(from, duration, t) => {
+                    use rand::Rng;
+                    for i in 0..n {
+                        garbage.0[i] = garbage_rng.random_range(-q_amp..=q_amp);
+                        garbage.1[i] = garbage_rng.random_range(-qd_amp..=qd_amp);
+                    }
+                    q_meas = &garbage.0;
+                    qd_meas = &garbage.1;
+                }
+                _ => {}
+            }
+        }
+        if holding {
+            let h = held.get_or_insert_with(|| (q_meas.clone(), qd_meas.clone()));
+            q_meas = &h.0;
+            qd_meas = &h.1;
+        } else {
+            held = None;
+        }
 
-        scenario.trajectory.sample(t, &mut reference);
+        scenario.trajectory.sample(t - t_ref0, &mut reference);
         if let Err(e) = controller.step(q_meas, qd_meas, &reference, dt, &mut row.tau) {
             summary.diverged = Some(Divergence {
                 t,
@@ -369,6 +462,8 @@ pub fn run_with(
             row.delta = terms.delta;
             row.s = terms.s;
             row.adaptive_max = law.state().max_abs();
+            row.adaptive = law.state().norms();
+            summary.adaptive_peak.peak(&row.adaptive);
             summary.delta_min = summary.delta_min.min(law.state().delta);
             summary.adaptive_max = summary.adaptive_max.max(row.adaptive_max);
             summary.delta_end = law.state().delta;

@@ -30,25 +30,54 @@ use crate::error::{ConfigError, StepError, check_input};
 use crate::fuzzy::{FuzzyBasis, FuzzyConfig};
 use crate::trajectory::RefSample;
 
-/// Modifications of the printed law. [`Robustness::as_printed`] turns all of them off.
+/// Modifications of the printed law. [`Robustness::as_printed`] turns all of them off;
+/// [`Robustness::bounded`] (the default) makes every adaptive state stay in a known
+/// compact set by construction (`docs/paper-notes.md`, "Bounded by construction",
+/// Eqs. B1–B9).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Robustness {
     /// Lower bound on `delta` (projection of Eq. 34). 0 = as printed: `delta` may reach 0
     /// and then cross it. Range `[0, delta(0)]`.
     pub delta_min: f64,
+    /// Leakage of `delta` back towards `delta(0)` [1/s]:
+    /// `delta' = (34) + sigma_delta (delta0 - delta)` (Eq. B6). 0 = as printed (`delta`
+    /// only ever falls). With it `[delta_min, delta0]` is invariant and `delta` recovers
+    /// once `r` is small.
+    pub delta_leakage: f64,
     /// Upper bound on each robust-gain estimate `eps_u_hat`, `eps_w_hat`, `eps_tau_hat`
-    /// (projection of Eqs. 31–33; as printed they only ever grow). `inf` = as printed.
+    /// (projection of Eqs. 31–33 onto `[0, eps_hat_max]`). `inf` = as printed.
     pub eps_hat_max: f64,
-    /// Leakage (sigma-modification) rate on `theta_u`, `theta_w` [1/s]:
-    /// `theta' = (law) - sigma theta`. 0 = as printed.
+    /// Leakage (sigma-modification) of the robust-gain estimates towards 0 [1/s]:
+    /// `eps_hat' = (31–33) - sigma_eps eps_hat` (Eq. B5). 0 = as printed (they only ever
+    /// grow).
+    pub eps_leakage: f64,
+    /// Leakage (sigma-modification) rate on `theta_u`, `theta_w` towards 0 [1/s]:
+    /// `theta' = (law) - sigma theta` (Eq. B4). 0 = as printed.
     pub theta_leakage: f64,
     /// Bound on the Euclidean norm of each `theta_u_i` and `theta_w_ij` (projection onto a
     /// ball). `inf` = as printed.
     pub theta_max: f64,
-    /// Stop adapting `theta` while the torque is saturated (conditional integration,
-    /// an anti-windup). `false` = as printed (the paper has no limit).
+    /// Box projection of each component of `theta_u` (each rule's consequent of `U_hat`)
+    /// onto `[-theta_u_box, theta_u_box]` [rad/s^2] (Eq. B3). `inf` = none. Sized from the
+    /// arm's largest `|U(x)|` on its working set.
+    pub theta_u_box: f64,
+    /// Box projection of each component of `theta_w` onto `[-theta_w_box, theta_w_box]`
+    /// [rad/(N m s^2)] (Eq. B3). `inf` = none.
+    pub theta_w_box: f64,
+    /// Dead zone on `||r||` [rad/s] (Eq. B7): while `||r|| <= dead_zone` the robust-gain
+    /// estimates and `delta` only leak (noise alone cannot pump them). 0 = none. Sized
+    /// from the measurement noise: a few standard deviations of `r = ed + Lambda e`.
+    pub dead_zone: f64,
+    /// Stop adapting `theta` while the torque is saturated (conditional integration, an
+    /// anti-windup; the leakage still acts). `false` = as printed (the paper has no limit).
+    /// Off in [`Robustness::bounded`]: the box bounds the windup, and freezing a wrong
+    /// `W_hat` at the limit can keep the torque there (a restart onto a moving arm).
     pub freeze_when_saturated: bool,
+    /// Stop the robust-gain laws (31)-(33) and the fall of `delta` (34) while the torque is
+    /// saturated (their leakages still act): while saturated the robust term is not what
+    /// is applied, so growing it only winds it up. `false` = as printed.
+    pub freeze_robust_when_saturated: bool,
 }
 
 impl Robustness {
@@ -56,22 +85,56 @@ impl Robustness {
     pub fn as_printed() -> Self {
         Robustness {
             delta_min: 0.0,
+            delta_leakage: 0.0,
             eps_hat_max: f64::INFINITY,
+            eps_leakage: 0.0,
             theta_leakage: 0.0,
             theta_max: f64::INFINITY,
+            theta_u_box: f64::INFINITY,
+            theta_w_box: f64::INFINITY,
+            dead_zone: 0.0,
             freeze_when_saturated: false,
+            freeze_robust_when_saturated: false,
         }
     }
 
-    /// The default variant; see `docs/paper-notes.md` for the measurements behind it.
-    pub fn robust() -> Self {
+    /// The previous default (before issue 14): `delta >= 1e-3`, `eps_hat <= 10`,
+    /// `||theta_i|| <= 1e3`, anti-windup on `theta` only. Bounded only by clips: under
+    /// measurement noise its `delta` sits on the floor and its `eps_hat` and `theta_u` grow
+    /// until they hit the clips (`docs/results.md`). Kept for the comparison.
+    pub fn clipped() -> Self {
         Robustness {
             delta_min: 1e-3,
             eps_hat_max: 10.0,
-            theta_leakage: 0.0,
             theta_max: 1e3,
             freeze_when_saturated: true,
+            ..Self::as_printed()
         }
+    }
+
+    /// The default variant: bounded by construction (box projections of `theta`,
+    /// leakage of every estimate towards its nominal value, a dead zone sized from the
+    /// study's noise, conditional integration of the robust gains while saturated); see
+    /// `docs/paper-notes.md`.
+    pub fn bounded() -> Self {
+        Robustness {
+            delta_min: 1e-3,
+            delta_leakage: BOUNDED_DELTA_LEAKAGE,
+            eps_hat_max: BOUNDED_EPS_HAT_MAX,
+            eps_leakage: BOUNDED_EPS_LEAKAGE,
+            theta_leakage: BOUNDED_THETA_LEAKAGE,
+            theta_max: f64::INFINITY,
+            theta_u_box: BOUNDED_THETA_U_BOX,
+            theta_w_box: BOUNDED_THETA_W_BOX,
+            dead_zone: BOUNDED_DEAD_ZONE,
+            freeze_when_saturated: false,
+            freeze_robust_when_saturated: true,
+        }
+    }
+
+    /// Old name of [`Robustness::bounded`].
+    pub fn robust() -> Self {
+        Self::bounded()
     }
 
     fn validate(&self, delta0: f64) -> Result<(), ConfigError> {
@@ -82,10 +145,16 @@ impl Robustness {
                 Err(ConfigError::invalid(name.to_string(), reason.to_string()))
             }
         };
+        let rate = |v: f64| v >= 0.0 && v.is_finite();
         r(
             "delta_min",
             self.delta_min >= 0.0 && self.delta_min <= delta0,
             "must be in [0, delta0]",
+        )?;
+        r(
+            "delta_leakage",
+            rate(self.delta_leakage),
+            "must be finite and >= 0",
         )?;
         r(
             "eps_hat_max",
@@ -93,21 +162,44 @@ impl Robustness {
             "must be > 0 (inf for no bound)",
         )?;
         r(
-            "theta_leakage",
-            self.theta_leakage >= 0.0 && self.theta_leakage.is_finite(),
+            "eps_leakage",
+            rate(self.eps_leakage),
             "must be finite and >= 0",
         )?;
         r(
-            "theta_max",
-            self.theta_max > 0.0,
-            "must be > 0 (inf for no bound)",
-        )
+            "theta_leakage",
+            rate(self.theta_leakage),
+            "must be finite and >= 0",
+        )?;
+        for (name, v) in [
+            ("theta_max", self.theta_max),
+            ("theta_u_box", self.theta_u_box),
+            ("theta_w_box", self.theta_w_box),
+        ] {
+            r(name, v > 0.0, "must be > 0 (inf for no bound)")?;
+        }
+        r("dead_zone", rate(self.dead_zone), "must be finite and >= 0")
     }
 }
 
+/// Default leakage of `delta` towards `delta0` [1/s] (Eq. B6).
+pub const BOUNDED_DELTA_LEAKAGE: f64 = 0.5;
+/// Default bound of the robust-gain estimates (Eq. B5).
+pub const BOUNDED_EPS_HAT_MAX: f64 = 1.0;
+/// Default leakage of the robust-gain estimates [1/s] (Eq. B5).
+pub const BOUNDED_EPS_LEAKAGE: f64 = 0.5;
+/// Default leakage of `theta` [1/s] (Eq. B4).
+pub const BOUNDED_THETA_LEAKAGE: f64 = 0.01;
+/// Default box of `theta_u` [rad/s^2] (Eq. B3).
+pub const BOUNDED_THETA_U_BOX: f64 = 200.0;
+/// Default box of `theta_w` (Eq. B3).
+pub const BOUNDED_THETA_W_BOX: f64 = 10.0;
+/// Default dead zone on `||r||` [rad/s] (Eq. B7).
+pub const BOUNDED_DEAD_ZONE: f64 = 0.02;
+
 impl Default for Robustness {
     fn default() -> Self {
-        Self::robust()
+        Self::bounded()
     }
 }
 
@@ -301,7 +393,59 @@ pub struct AdaptiveState {
     pub delta: f64,
 }
 
+/// Sizes of the adaptive state, for boundedness checks and diagnostics.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AdaptiveNorms {
+    /// Largest `|theta_u|` component (the box of Eq. B3 bounds it).
+    pub theta_u_max: f64,
+    /// Largest `|theta_w|` component.
+    pub theta_w_max: f64,
+    /// Frobenius norms of `theta_u` and `theta_w`.
+    pub theta_u_norm: f64,
+    pub theta_w_norm: f64,
+    /// Largest robust-gain estimate (`eps_u_hat`, `eps_w_hat`, `eps_tau_hat`).
+    pub eps_hat_max: f64,
+    /// `delta`.
+    pub delta: f64,
+}
+
+impl AdaptiveNorms {
+    /// Componentwise maximum (`delta`: the minimum), to track peaks over a run.
+    pub fn peak(&mut self, o: &AdaptiveNorms) {
+        self.theta_u_max = self.theta_u_max.max(o.theta_u_max);
+        self.theta_w_max = self.theta_w_max.max(o.theta_w_max);
+        self.theta_u_norm = self.theta_u_norm.max(o.theta_u_norm);
+        self.theta_w_norm = self.theta_w_norm.max(o.theta_w_norm);
+        self.eps_hat_max = self.eps_hat_max.max(o.eps_hat_max);
+        self.delta = self.delta.min(o.delta);
+    }
+
+    /// The starting point of [`AdaptiveNorms::peak`]: zeros, `delta = inf`.
+    pub fn empty() -> Self {
+        AdaptiveNorms {
+            delta: f64::INFINITY,
+            ..Default::default()
+        }
+    }
+}
+
 impl AdaptiveState {
+    /// The sizes of each part of the state (allocation-free).
+    pub fn norms(&self) -> AdaptiveNorms {
+        let amax = |s: &[f64]| s.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let eps = amax(self.eps_u.as_slice())
+            .max(amax(self.eps_w.as_slice()))
+            .max(self.eps_tau.abs());
+        AdaptiveNorms {
+            theta_u_max: amax(self.theta_u.as_slice()),
+            theta_w_max: amax(self.theta_w.as_slice()),
+            theta_u_norm: self.theta_u.norm(),
+            theta_w_norm: self.theta_w.norm(),
+            eps_hat_max: eps,
+            delta: self.delta,
+        }
+    }
+
     /// Largest absolute value among all estimates (a boundedness measure).
     pub fn max_abs(&self) -> f64 {
         let mut m = [self.eps_tau.abs(); 4];
@@ -596,68 +740,84 @@ impl FarcLaw {
             return Err(StepError::NonFiniteOutput { what: "tau" });
         }
 
-        // Adaptation, Eqs. (29)-(34), explicit Euler over dt.
+        // Adaptation, Eqs. (29)-(34), explicit Euler over dt, with the modifications of
+        // `Robustness` (Eqs. B3-B8 of docs/paper-notes.md).
         let rb = &p.robustness;
         let st = &mut self.state;
         let delta_rate = -p.lambda0 * s / denom;
+        // Conditional integration (B8): while saturated the applied torque is not the law's.
         let adapt_theta = !(rb.freeze_when_saturated && t.saturated);
-        if adapt_theta {
-            let decay = 1.0 - rb.theta_leakage * dt;
-            let gu = |i: usize| -p.lambda_u * t.r[i] * dt;
+        // Dead zone (B7) for the robust-gain estimates and delta.
+        let outside_dead_zone = rb.dead_zone == 0.0 || r2 > rb.dead_zone * rb.dead_zone;
+        let adapt_robust = !(rb.freeze_robust_when_saturated && t.saturated) && outside_dead_zone;
+        let decay = (1.0 - rb.theta_leakage * dt).max(0.0);
+        let bounds = Bounds {
+            ball: rb.theta_max,
+            boxed: rb.theta_u_box,
+        };
+        let bounds_w = Bounds {
+            ball: rb.theta_max,
+            boxed: rb.theta_w_box,
+        };
+        if adapt_theta || decay != 1.0 {
+            let on = if adapt_theta { dt } else { 0.0 };
+            let gu = |i: usize| -p.lambda_u * t.r[i] * on;
             let gw =
-                |i: usize, j: usize| -p.lambda_w * t.r[i] * (t.tau_c[j] - p.beta * t.r[j]) * dt;
+                |i: usize, j: usize| -p.lambda_w * t.r[i] * (t.tau_c[j] - p.beta * t.r[j]) * on;
             let fixed = match n {
                 2 => {
-                    update_cols::<2>(&mut st.theta_u, xi_u, [gu(0), gu(1)], decay, rb.theta_max);
+                    update_cols::<2>(&mut st.theta_u, xi_u, [gu(0), gu(1)], decay, bounds);
                     update_cols::<4>(
                         &mut st.theta_w,
                         xi_w,
                         [gw(0, 0), gw(0, 1), gw(1, 0), gw(1, 1)],
                         decay,
-                        rb.theta_max,
+                        bounds_w,
                     );
                     true
                 }
                 3 => {
-                    update_cols::<3>(
-                        &mut st.theta_u,
-                        xi_u,
-                        [gu(0), gu(1), gu(2)],
-                        decay,
-                        rb.theta_max,
-                    );
+                    update_cols::<3>(&mut st.theta_u, xi_u, [gu(0), gu(1), gu(2)], decay, bounds);
                     update_cols::<9>(
                         &mut st.theta_w,
                         xi_w,
                         std::array::from_fn(|r| gw(r / 3, r % 3)),
                         decay,
-                        rb.theta_max,
+                        bounds_w,
                     );
                     true
                 }
                 _ => false,
             };
             for i in 0..if fixed { 0 } else { n } {
-                let gain = -p.lambda_u * t.r[i] * dt;
-                update_row(&mut st.theta_u, i, xi_u, gain, decay, rb.theta_max);
+                update_row(&mut st.theta_u, i, xi_u, gu(i), decay, bounds);
                 for j in 0..n {
-                    let gain = -p.lambda_w * t.r[i] * (t.tau_c[j] - p.beta * t.r[j]) * dt;
-                    update_row(&mut st.theta_w, i * n + j, xi_w, gain, decay, rb.theta_max);
+                    update_row(&mut st.theta_w, i * n + j, xi_w, gw(i, j), decay, bounds_w);
                 }
             }
         }
+        // Robust gains, Eqs. (31)-(33) with leakage (B5), projected onto [0, eps_hat_max].
+        // `on` is exactly 0 or 1 and `keep` exactly 1 without leakage: the printed law's
+        // arithmetic is unchanged to the bit.
+        let on = if adapt_robust { 1.0 } else { 0.0 };
+        let keep = (1.0 - rb.eps_leakage * dt).max(0.0);
         let mut r_dot_tau0 = 0.0;
         for i in 0..n {
             let ri = t.r[i].abs();
-            st.eps_u[i] = (st.eps_u[i] + p.eta0 * ri * dt).min(rb.eps_hat_max);
+            st.eps_u[i] = (keep * st.eps_u[i] + on * (p.eta0 * ri * dt)).min(rb.eps_hat_max);
             for j in 0..n {
-                st.eps_w[(i, j)] =
-                    (st.eps_w[(i, j)] + p.eta0 * ri * t.tau_c[j].abs() * dt).min(rb.eps_hat_max);
+                st.eps_w[(i, j)] = (keep * st.eps_w[(i, j)]
+                    + on * (p.eta0 * ri * t.tau_c[j].abs() * dt))
+                    .min(rb.eps_hat_max);
             }
             r_dot_tau0 += ri * t.tau_0[i].abs();
         }
-        st.eps_tau = (st.eps_tau + p.eta0 * r_dot_tau0 * dt).min(rb.eps_hat_max);
-        st.delta += delta_rate * dt;
+        st.eps_tau = (keep * st.eps_tau + on * (p.eta0 * r_dot_tau0 * dt)).min(rb.eps_hat_max);
+        // delta, Eq. (34) with leakage towards delta0 (B6), projected onto [delta_min, .].
+        if adapt_robust {
+            st.delta += delta_rate * dt;
+        }
+        st.delta += rb.delta_leakage * (p.delta0 - st.delta) * dt;
         if rb.delta_min > 0.0 {
             st.delta = st.delta.max(rb.delta_min);
         }
@@ -678,6 +838,15 @@ fn dot_cols<const R: usize>(th: &[f64], xi: &[f64]) -> [f64; R] {
     acc
 }
 
+/// Projection set of one row of `theta`: the box `|theta_k| <= boxed` intersected with
+/// the ball `|theta| <= ball` (either may be infinite). Projecting first onto the box and
+/// then scaling into the ball stays in both (scaling keeps the box).
+#[derive(Debug, Clone, Copy)]
+struct Bounds {
+    ball: f64,
+    boxed: f64,
+}
+
 /// [`update_row`] for all `R` rows at once.
 #[inline]
 fn update_cols<const R: usize>(
@@ -685,16 +854,18 @@ fn update_cols<const R: usize>(
     xi: &[f64],
     gain: [f64; R],
     decay: f64,
-    max: f64,
+    b: Bounds,
 ) {
     let mut norm2 = [0.0; R];
+    let boxed = b.boxed;
     for (col, x) in m.as_mut_slice().chunks_exact_mut(R).zip(xi) {
         for r in 0..R {
-            let v = decay * col[r] + gain[r] * x;
+            let v = (decay * col[r] + gain[r] * x).clamp(-boxed, boxed);
             col[r] = v;
             norm2[r] += v * v;
         }
     }
+    let max = b.ball;
     if max.is_finite() {
         for r in 0..R {
             if norm2[r] > max * max {
@@ -716,15 +887,17 @@ fn dot_row(m: &DMatrix<f64>, row: usize, xi: &[f64]) -> f64 {
     s
 }
 
-/// `theta_row <- decay * theta_row + gain * xi`, then project onto the ball `|theta| <= max`.
+/// `theta_row <- decay * theta_row + gain * xi`, then project onto the box and the ball
+/// of `b`.
 #[inline]
-fn update_row(m: &mut DMatrix<f64>, row: usize, xi: &[f64], gain: f64, decay: f64, max: f64) {
+fn update_row(m: &mut DMatrix<f64>, row: usize, xi: &[f64], gain: f64, decay: f64, b: Bounds) {
     let mut norm2 = 0.0;
     for (k, x) in xi.iter().enumerate() {
-        let v = decay * m[(row, k)] + gain * x;
+        let v = (decay * m[(row, k)] + gain * x).clamp(-b.boxed, b.boxed);
         m[(row, k)] = v;
         norm2 += v * v;
     }
+    let max = b.ball;
     if max.is_finite() && norm2 > max * max {
         let scale = max / norm2.sqrt();
         for k in 0..xi.len() {
@@ -821,6 +994,87 @@ mod tests {
             saw |= t.saturated;
         }
         assert!(saw);
+    }
+
+    /// A reference and a measured state `off` rad away from it on each joint.
+    fn far(off: f64) -> ([f64; 2], [f64; 2], RefSample) {
+        let r = sample(2);
+        ([r.q[0] - off, r.q[1] + off], [r.qd[0], r.qd[1]], r)
+    }
+
+    #[test]
+    fn bounded_variant_keeps_every_estimate_in_its_box_under_huge_errors() {
+        // Eq. (B9): whatever the error, theta_u, theta_w, eps_hat and delta stay in their
+        // sets. Without the projections the same steps leave them (the printed law).
+        let (q, qd, r) = far(3.0);
+        let mut law = FarcLaw::new(FarcParams::paper(2)).unwrap();
+        let mut printed = FarcLaw::new(FarcParams::paper_as_printed(2)).unwrap();
+        for _ in 0..2000 {
+            law.step(&q, &qd, &r, 1e-3).unwrap();
+            let _ = printed.step(&q, &qd, &r, 1e-3);
+        }
+        let rb = Robustness::bounded();
+        let nb = law.state().norms();
+        assert!(nb.theta_u_max <= rb.theta_u_box && nb.theta_w_max <= rb.theta_w_box);
+        assert!(nb.eps_hat_max <= rb.eps_hat_max, "{nb:?}");
+        assert!(nb.delta >= rb.delta_min && nb.delta <= 1.0, "{nb:?}");
+        assert!(
+            nb.theta_w_max == rb.theta_w_box,
+            "the box was active: {nb:?}"
+        );
+        let np = printed.state().norms();
+        assert!(np.theta_w_max > rb.theta_w_box && np.eps_hat_max > rb.eps_hat_max);
+    }
+
+    #[test]
+    fn delta_and_robust_gains_recover_once_the_error_is_gone() {
+        // No ratchet (Eqs. B5, B6): after a large error drives delta to its floor and the
+        // robust gains up, tracking the reference exactly brings delta back to delta0 and
+        // the gains back to 0; the printed law keeps both where the error left them.
+        let (q, qd, r) = far(0.5);
+        for (params, recovers) in [
+            (FarcParams::paper(2), true),
+            (FarcParams::paper_as_printed(2), false),
+        ] {
+            let mut law = FarcLaw::new(params).unwrap();
+            for _ in 0..3000 {
+                law.step(&q, &qd, &r, 1e-3).unwrap();
+            }
+            let hit = law.state().norms();
+            assert!(hit.delta < 0.5 || !recovers, "{hit:?}");
+            assert!(hit.eps_hat_max > 0.1, "{hit:?}");
+            for _ in 0..10_000 {
+                law.step(&r.q, &r.qd, &r, 1e-3).unwrap();
+            }
+            let after = law.state().norms();
+            if recovers {
+                assert!(after.delta > 0.99, "{after:?}");
+                assert!(after.eps_hat_max < 0.01 * hit.eps_hat_max, "{after:?}");
+            } else {
+                assert_eq!(after.delta, hit.delta);
+                assert_eq!(after.eps_hat_max, hit.eps_hat_max);
+            }
+        }
+    }
+
+    #[test]
+    fn dead_zone_keeps_noise_sized_errors_from_pumping_the_robust_gains() {
+        // Eq. (B7): with ||r|| inside the dead zone the robust gains never grow and delta
+        // never falls; just outside it they do.
+        let r = sample(2);
+        let dz = Robustness::bounded().dead_zone;
+        for (scale, grows) in [(0.9, false), (1.5, true)] {
+            let mut law = FarcLaw::new(FarcParams::paper(2)).unwrap();
+            // e = 0, ed = -qd offset: r = ed, ||r|| = scale * dz.
+            let off = scale * dz / 2f64.sqrt();
+            let qd = [r.qd[0] + off, r.qd[1] + off];
+            for _ in 0..1000 {
+                law.step(&r.q, &qd, &r, 1e-3).unwrap();
+            }
+            let nb = law.state().norms();
+            assert_eq!(nb.eps_hat_max > 0.0, grows, "scale {scale}: {nb:?}");
+            assert_eq!(nb.delta < 1.0, grows, "scale {scale}: {nb:?}");
+        }
     }
 
     #[test]

@@ -19,7 +19,7 @@ pub mod trajectory;
 
 pub use error::{ConfigError, StepError};
 pub use fuzzy::{FuzzyBasis, FuzzyConfig, GaussianSet};
-pub use law::{AdaptiveState, FarcLaw, FarcParams, FarcTerms, Robustness};
+pub use law::{AdaptiveNorms, AdaptiveState, FarcLaw, FarcParams, FarcTerms, Robustness};
 pub use pd::{GravityModel, PdController, PdParams};
 pub use trajectory::{Circle, Elbow, RefSample, Trajectory, TrajectoryConfig};
 
