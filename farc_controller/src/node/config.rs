@@ -6,14 +6,18 @@
 //! (`--ros-args -p name:=value` or `--params-file`).
 
 use farc_controller::trajectory::{Circle, Elbow, JointHold};
-use farc_controller::{FarcParams, FuzzyConfig, PdParams, TrajectoryConfig};
+use farc_controller::{FarcParams, FuzzyConfig, PdParams, Robustness, TrajectoryConfig};
 use ros_node::params::{ParamDecl, ParameterStore, Validator};
 use ros2_client::ParameterValue as V;
 
 /// Which law drives the arm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ControllerKind {
+    /// The default FARC variant, bounded by construction (`Robustness::bounded`).
     Farc,
+    /// FARC exactly as printed (Eqs. 29-34, Table 2's epsilon = 0.001, no projections);
+    /// the other `farc.*` gains apply.
+    FarcPrinted,
     Pd,
 }
 
@@ -72,8 +76,8 @@ pub fn declarations() -> Vec<ParamDecl> {
     let c = Circle::default();
     let big = 1e9;
     vec![
-        ParamDecl::new("controller", s("farc"), "Control law: farc (fuzzy adaptive robust) or pd (the paper's PD baseline).")
-            .constraints("one of: farc, pd"),
+        ParamDecl::new("controller", s("farc"), "Control law: farc (fuzzy adaptive robust, the default variant: bounded by construction), farc-printed (Eqs. 29-34 exactly as printed, Table 2's epsilon = 0.001, no projections; farc.delta_min, eps_hat_max, theta_max, theta_leakage, freeze_when_saturated and epsilon do not apply) or pd (the paper's PD baseline).")
+            .constraints("one of: farc, farc-printed, pd"),
         ParamDecl::new(
             "gravity_mode",
             s("ground"),
@@ -144,8 +148,8 @@ pub fn declarations() -> Vec<ParamDecl> {
         ParamDecl::new("farc.lambda0", d(f.lambda0), "Adaptation rate of delta, Eq. 34 (Table 2: 0.001).").float_range(0.0, big, 0.0),
         ParamDecl::new("farc.delta0", d(f.delta0), "delta(0) (Table 2: 1).").float_range(1e-12, big, 0.0).read_only(),
         ParamDecl::new("farc.delta_min", d(r.delta_min), "Lower bound on delta; 0 = as printed (delta may cross zero).").float_range(0.0, big, 0.0),
-        ParamDecl::new("farc.eps_hat_max", d(r.eps_hat_max), "Upper bound on each robust-gain estimate; 0 = none (as printed).").float_range(0.0, big, 0.0),
-        ParamDecl::new("farc.theta_max", d(r.theta_max), "Bound on the norm of each theta row; 0 = none (as printed).").float_range(0.0, big, 0.0),
+        ParamDecl::new("farc.eps_hat_max", d(unbound(r.eps_hat_max)), "Upper bound on each robust-gain estimate; 0 = none (as printed).").float_range(0.0, big, 0.0),
+        ParamDecl::new("farc.theta_max", d(unbound(r.theta_max)), "Bound on the norm of each theta row; 0 = none (as printed).").float_range(0.0, big, 0.0),
         ParamDecl::new("farc.theta_leakage", d(r.theta_leakage), "Leakage rate on theta [1/s]; 0 = as printed.").float_range(0.0, big, 0.0),
         ParamDecl::new(
             "farc.freeze_when_saturated",
@@ -269,6 +273,11 @@ fn bound(v: f64) -> f64 {
     if v == 0.0 { f64::INFINITY } else { v }
 }
 
+/// The parameter value of a bound: `inf` (none) is declared as 0.
+fn unbound(v: f64) -> f64 {
+    if v.is_infinite() { 0.0 } else { v }
+}
+
 impl Config {
     /// Build and validate the whole configuration. The error names the parameter.
     pub fn from_source(src: &dyn Source) -> Result<Config, String> {
@@ -293,8 +302,13 @@ impl Config {
         }
         let controller = match get_s(src, "controller")?.as_str() {
             "farc" => ControllerKind::Farc,
+            "farc-printed" => ControllerKind::FarcPrinted,
             "pd" => ControllerKind::Pd,
-            other => return Err(format!("controller must be 'farc' or 'pd', got '{other}'")),
+            other => {
+                return Err(format!(
+                    "controller must be 'farc', 'farc-printed' or 'pd', got '{other}'"
+                ));
+            }
         };
         let gravity_mode = match get_s(src, "gravity_mode")?.as_str() {
             "ground" => GravityMode::Ground,
@@ -340,6 +354,10 @@ impl Config {
         farc.fuzzy_u = fuzzy.clone();
         farc.fuzzy_w = fuzzy;
         farc.torque_limit = limit.clone();
+        if controller == ControllerKind::FarcPrinted {
+            farc.epsilon = FarcParams::paper_as_printed(n).epsilon;
+            farc.robustness = Robustness::as_printed();
+        }
         farc.validate().map_err(|e| e.to_string())?;
         let mut pd = PdParams::paper();
         pd.kp = per_joint("pd.kp", get_fa(src, "pd.kp")?, n)?;
@@ -479,16 +497,13 @@ mod tests {
     }
 
     #[test]
-    fn as_printed_is_expressible() {
+    fn farc_printed_is_the_law_as_printed() {
         let st = store(vec![
-            ("farc.epsilon".into(), d(0.001)),
-            ("farc.delta_min".into(), d(0.0)),
-            ("farc.eps_hat_max".into(), d(0.0)),
-            ("farc.theta_max".into(), d(0.0)),
-            ("farc.freeze_when_saturated".into(), V::Boolean(false)),
+            ("controller".into(), s("farc-printed")),
             ("torque_limit".into(), da(&[0.0, 0.0])),
         ]);
         let c = Config::from_source(&st).unwrap();
+        assert_eq!(c.controller, ControllerKind::FarcPrinted);
         assert_eq!(c.farc, FarcParams::paper_as_printed(2));
     }
 

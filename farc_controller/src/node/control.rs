@@ -371,6 +371,7 @@ pub fn diagnostics_message(
             "controller",
             match snap.controller {
                 ControllerKind::Farc => "farc",
+                ControllerKind::FarcPrinted => "farc-printed",
                 ControllerKind::Pd => "pd",
             },
         ),
@@ -585,14 +586,13 @@ impl ControlLoop {
     fn step(&mut self, t: f64, dt: f64) {
         self.trajectory.sample(t, &mut self.reference);
         let result = match self.cfg.controller {
-            ControllerKind::Farc => {
-                self.farc
-                    .step(&self.q, &self.qd, &self.reference, dt)
-                    .map(|terms| {
-                        self.tau.copy_from_slice(terms.tau.as_slice());
-                        terms.saturated
-                    })
-            }
+            ControllerKind::Farc | ControllerKind::FarcPrinted => self
+                .farc
+                .step(&self.q, &self.qd, &self.reference, dt)
+                .map(|terms| {
+                    self.tau.copy_from_slice(terms.tau.as_slice());
+                    terms.saturated
+                }),
             ControllerKind::Pd => self
                 .pd
                 .step(&self.q, &self.qd, &self.reference)

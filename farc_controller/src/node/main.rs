@@ -100,6 +100,7 @@ fn main() -> Result<()> {
         cfg.joints,
         match cfg.controller {
             config::ControllerKind::Farc => "FARC",
+            config::ControllerKind::FarcPrinted => "FARC (as printed)",
             config::ControllerKind::Pd => "PD",
         },
         cfg.rate_hz,
