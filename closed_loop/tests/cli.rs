@@ -112,3 +112,47 @@ fn bad_arm_file_is_a_clear_error() {
         "{err}"
     );
 }
+
+/// `soak` prints one table per seed with a row per window and the whole run's verdict;
+/// `--model alternate` switches models (the second window is orbit, where the default
+/// tracks ten times better than on the ground).
+#[test]
+fn soak_prints_a_window_table_per_seed() {
+    let o = bin()
+        .args([
+            "soak",
+            "--model",
+            "alternate",
+            "--period",
+            "10",
+            "--duration",
+            "20",
+            "--window",
+            "10",
+            "--seeds",
+            "4,5",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8(o.stdout).unwrap();
+    for seed in ["seed 4", "seed 5"] {
+        assert!(stdout.contains(seed), "{stdout}");
+    }
+    assert_eq!(stdout.matches("| 0–10 |").count(), 2, "{stdout}");
+    assert_eq!(stdout.matches("| 10–20 |").count(), 2, "{stdout}");
+    assert_eq!(stdout.matches("no divergence").count(), 2, "{stdout}");
+    let rms = |window: &str| -> f64 {
+        let line = stdout.lines().find(|l| l.starts_with(window)).unwrap();
+        line.split('|').nth(2).unwrap().trim().parse().unwrap()
+    };
+    assert!(
+        rms("| 10–20 |") < 0.5 * rms("| 0–10 |"),
+        "orbit tracks better than ground: {stdout}"
+    );
+    let bad = bin()
+        .args(["soak", "--model", "switch", "--duration", "1"])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+}

@@ -40,6 +40,8 @@ enum Model {
     Space,
     /// Ground until --switch-at, then free-floating.
     Switch,
+    /// Ground and orbit alternating every --period seconds (`soak` only).
+    Alternate,
 }
 
 #[derive(Subcommand)]
@@ -98,6 +100,33 @@ enum Command {
         /// topics and rates of a live run (analyse it with `farc_bag`).
         #[arg(long)]
         bag: Option<PathBuf>,
+    },
+    /// Long runs with noise: per window the tracking, the peak torque, the time at the
+    /// torque limit and every adaptive norm (a Markdown table per seed; rows are streamed,
+    /// memory does not grow with the duration). Seeds run in parallel.
+    Soak {
+        #[arg(long, value_enum, default_value = "farc")]
+        controller: Named,
+        #[arg(long, value_enum, default_value = "ground")]
+        model: Model,
+        /// Period of `--model alternate` [s].
+        #[arg(long, default_value_t = 600.0)]
+        period: f64,
+        /// Simulated time [s] (4 h = 14400).
+        #[arg(long, default_value_t = 3600.0)]
+        duration: f64,
+        /// Length of each reported window [s].
+        #[arg(long, default_value_t = 600.0)]
+        window: f64,
+        #[arg(long, value_delimiter = ',', default_values_t = [1u64, 2, 3])]
+        seeds: Vec<u64>,
+        #[arg(long, default_value_t = 1e-4)]
+        noise_q: f64,
+        #[arg(long, default_value_t = 1e-3)]
+        noise_qd: f64,
+        /// Per-joint torque limit [N m].
+        #[arg(long, default_value_t = 200.0)]
+        torque_limit: f64,
     },
     /// Every measured case of the reproduction, as a Markdown report.
     Study {
@@ -189,6 +218,95 @@ fn run_case(
         );
     }
     Ok((summary, rows, acc.finish()))
+}
+
+/// In the study's output file, everything from this line on is kept when the study is
+/// rerun (sections measured by other commands, each with its command).
+const KEPT_MARKER: &str = "<!-- kept by `farc_offline study`:";
+
+/// One soak run: a Markdown table, one row per window.
+fn soak(
+    sc: &Scenario,
+    spec: &ControllerSpec,
+    window: f64,
+    limit: f64,
+    seed: u64,
+) -> Result<String> {
+    use farc_controller::AdaptiveNorms;
+    use std::fmt::Write as _;
+    struct W {
+        task_sq: f64,
+        task_max: f64,
+        tau_peak: f64,
+        saturated: usize,
+        samples: usize,
+        peak: AdaptiveNorms,
+    }
+    let fresh = || W {
+        task_sq: 0.0,
+        task_max: 0.0,
+        tau_peak: 0.0,
+        saturated: 0,
+        samples: 0,
+        peak: AdaptiveNorms::empty(),
+    };
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "seed {seed} (max = largest absolute component)\n\n| window (s) | task RMS (mm) | task max (mm) | peak τ (N·m) | at limit (%) | max θ_u | ‖θ_u‖ | max θ_w | ‖θ_w‖ | max ε̂ | min δ |\n|---|---|---|---|---|---|---|---|---|---|---|"
+    );
+    let mut w = fresh();
+    let mut start = 0.0;
+    let dt = sc.dt();
+    let flush = |w: &W, from: f64, to: f64, out: &mut String| {
+        let k = w.samples.max(1) as f64;
+        let _ = writeln!(
+            out,
+            "| {from:.0}–{to:.0} | {:.4} | {:.4} | {:.1} | {:.2} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2e} | {:.4} |",
+            (w.task_sq / k).sqrt() * 1e3,
+            w.task_max * 1e3,
+            w.tau_peak,
+            100.0 * w.saturated as f64 / k,
+            w.peak.theta_u_max,
+            w.peak.theta_u_norm,
+            w.peak.theta_w_max,
+            w.peak.theta_w_norm,
+            w.peak.eps_hat_max,
+            w.peak.delta,
+        );
+    };
+    let s = run_with(sc, spec, |r| {
+        if r.t >= start + window - 0.5 * dt {
+            flush(&w, start, start + window, &mut out);
+            w = fresh();
+            start += window;
+        }
+        let e = r.task_error();
+        w.task_sq += e * e;
+        w.task_max = w.task_max.max(e);
+        let peak = r.tau.iter().fold(0.0f64, |a, t| a.max(t.abs()));
+        w.tau_peak = w.tau_peak.max(peak);
+        if peak >= limit - 1e-9 {
+            w.saturated += 1;
+        }
+        w.samples += 1;
+        w.peak.peak(&r.adaptive);
+    })?;
+    if w.samples > 0 {
+        flush(&w, start, sc.duration.min(start + window), &mut out);
+    }
+    let _ = writeln!(
+        out,
+        "\nwhole run: {}; peak τ {:.1} / {:.1} N·m; adaptive peaks {:?}\n",
+        match &s.diverged {
+            None => "no divergence".to_string(),
+            Some(d) => format!("**diverged at {:.3} s**: {}", d.t, d.reason),
+        },
+        s.tau_peak[0],
+        s.tau_peak.get(1).copied().unwrap_or(0.0),
+        s.adaptive_peak
+    );
+    Ok(out)
 }
 
 fn print_table_header() {
@@ -311,6 +429,7 @@ fn main() -> Result<()> {
                 Model::Ground => Schedule::Ground,
                 Model::Space => Schedule::Space,
                 Model::Switch => Schedule::GroundThenSpace { switch_at },
+                Model::Alternate => bail!("--model alternate is for `soak`"),
             };
             let mut sc = Scenario::paper(schedule);
             if let Some(path) = arm {
@@ -357,10 +476,73 @@ fn main() -> Result<()> {
             eprintln!("wrote {}", csv.display());
             Ok(())
         }
+        Command::Soak {
+            controller,
+            model,
+            period,
+            duration,
+            window,
+            seeds,
+            noise_q,
+            noise_qd,
+            torque_limit,
+        } => {
+            let schedule = match model {
+                Model::Ground => Schedule::Ground,
+                Model::Space => Schedule::Space,
+                Model::Alternate => Schedule::Alternating { period },
+                Model::Switch => bail!("soak takes ground, space or alternate"),
+            };
+            anyhow::ensure!(
+                window > 0.0 && duration > 0.0,
+                "window and duration must be > 0"
+            );
+            let spec = controller.spec(Some(torque_limit));
+            let results: Vec<Result<String>> = std::thread::scope(|scope| {
+                let handles: Vec<_> = seeds
+                    .iter()
+                    .map(|&seed| {
+                        let spec = &spec;
+                        scope.spawn(move || {
+                            let mut sc = Scenario::paper(schedule);
+                            sc.duration = duration;
+                            sc.noise = Some(Noise {
+                                q_std: noise_q,
+                                qd_std: noise_qd,
+                                seed,
+                            });
+                            soak(&sc, spec, window, torque_limit, seed)
+                        })
+                    })
+                    .collect();
+                handles
+                    .into_iter()
+                    .map(|h| h.join().expect("soak thread"))
+                    .collect()
+            });
+            println!(
+                "{} — {}, {:.0} s, noise {noise_q} rad / {noise_qd} rad/s, |tau| <= {torque_limit} N m\n",
+                controller.label(),
+                schedule.name(),
+                duration
+            );
+            for r in results {
+                println!("{}", r?);
+            }
+            Ok(())
+        }
         Command::Study { out, long } => {
-            let report = closed_loop::study::report(long)?;
+            let mut report = closed_loop::study::report(long)?;
             if let Some(dir) = out.parent() {
                 std::fs::create_dir_all(dir)?;
+            }
+            // Sections measured by other commands (long soaks) follow the marker and are
+            // kept as they are.
+            if let Ok(old) = std::fs::read_to_string(&out)
+                && let Some(i) = old.find(KEPT_MARKER)
+            {
+                report.push('\n');
+                report.push_str(&old[i..]);
             }
             std::fs::write(&out, report)?;
             eprintln!("wrote {}", out.display());
