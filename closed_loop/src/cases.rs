@@ -1,7 +1,9 @@
 //! Named controllers and the standard cases of the paper reproduction, shared by the
 //! command line, the study and the tests.
 
-use farc_controller::{FarcParams, PdParams, Robustness};
+use farc_controller::pd::GravityLink;
+use farc_controller::{FarcParams, GravityModel, PdParams, Robustness};
+use plant_sim::ArmParams;
 use serde::{Deserialize, Serialize};
 
 use crate::runner::ControllerSpec;
@@ -79,5 +81,47 @@ impl Named {
                 ControllerSpec::Pd(p)
             }
         }
+    }
+
+    /// [`Named::spec`] for a given arm: the paper's PD then compensates the gravity of that
+    /// arm (its links and its configured gravity, in the base frame at its mount attitude)
+    /// instead of Table 1's arm under 9.81 m/s^2. The other controllers are model-free and
+    /// unchanged.
+    pub fn spec_for(self, torque_limit: Option<f64>, arm: &ArmParams) -> ControllerSpec {
+        match (self, self.spec(torque_limit)) {
+            (Named::Pd, ControllerSpec::Pd(mut p)) => {
+                p.gravity_model = pd_gravity_model(arm);
+                let n = arm.n();
+                if p.kp.len() != n {
+                    p.kp = vec![p.kp[0]; n];
+                    p.kd = vec![p.kd[0]; n];
+                    p.torque_limit = vec![p.torque_limit[0]; n];
+                }
+                ControllerSpec::Pd(p)
+            }
+            (_, spec) => spec,
+        }
+    }
+}
+
+/// The PD baseline's gravity model of `arm`: its links, and its gravity rotated from the
+/// inertial frame into the base frame at the mount attitude (where the ground model clamps
+/// the base).
+pub fn pd_gravity_model(arm: &ArmParams) -> GravityModel {
+    let [gx, gy] = arm.gravity;
+    let th = arm.base.mount_pose[2];
+    let (s, c) = th.sin_cos();
+    GravityModel {
+        links: arm
+            .links
+            .iter()
+            .map(|l| GravityLink {
+                a: l.a,
+                length: l.length(),
+                mass: l.mass,
+            })
+            .collect(),
+        // R(theta0)^T g.
+        gravity: [c * gx + s * gy, -s * gx + c * gy],
     }
 }

@@ -10,6 +10,21 @@ use crate::cases::Named;
 use crate::metrics::{Metrics, MetricsAcc};
 use crate::runner::{ControllerSpec, Noise, RunSummary, Scenario, Schedule, run_with};
 
+/// In the study's output file, everything from this line on is kept when the study is
+/// rerun (sections measured by other commands, each with its command).
+pub const KEPT_MARKER: &str = "<!-- kept by `farc_offline study`:";
+
+/// The new report followed by the part of the old file from [`KEPT_MARKER`] on, if any.
+pub fn keep_marked_sections(mut report: String, old: &str) -> String {
+    if let Some(i) = old.find(KEPT_MARKER) {
+        if !report.ends_with('\n') {
+            report.push('\n');
+        }
+        report.push_str(&old[i..]);
+    }
+    report
+}
+
 /// Run and accumulate metrics over several windows.
 pub fn measure(
     scenario: &Scenario,
@@ -90,8 +105,9 @@ pub fn report(long_s: f64) -> Result<String> {
         "Produced by `cargo run --release -p closed_loop --bin farc_offline -- study --out docs/results.md` \
          (deterministic: rerunning gives the same numbers). Arm: Table 1; trajectory: Table 2 circle; \
          1 kHz control with zero-order hold, RK4 at 1 ms; metrics over t ∈ [2, 10] s unless stated. \
-         Controllers: **FARC (default)** = Table 2 with ε = 0.1 and projections (see `docs/paper-notes.md`); \
-         **FARC (as printed)** = Table 2 exactly; **PD + gravity** = the paper's baseline (kp = 250, kd = 25, \
+         Controllers: **FARC (default)** = Table 2 with ε = 0.1, bounded by construction (box projections, \
+         leakage, a noise-sized dead zone; `docs/paper-notes.md`, Eqs. B1–B9); **FARC (clipped, before #14)** = \
+         the previous default (ε = 0.1 and clips); **FARC (as printed)** = Table 2 exactly; **PD + gravity** = the paper's baseline (kp = 250, kd = 25, \
          ground G(q) also in orbit); **PD kp=25000 kd=500** = a plain PD with FARC's effective gains β·Λ and β.\n",
     );
 
@@ -407,7 +423,8 @@ pub fn report(long_s: f64) -> Result<String> {
         f(&mut p);
         p
     };
-    let robust = farc_controller::Robustness::robust();
+    // The departures of the previous (clipped) default, one at a time.
+    let robust = farc_controller::Robustness::clipped();
     let ablations: Vec<(&str, FarcParams)> = vec![
         ("as printed", printed.clone()),
         ("ε = 0.1", with(&|p| p.epsilon = 0.1)),
@@ -430,7 +447,14 @@ pub fn report(long_s: f64) -> Result<String> {
                 p.robustness.delta_min = robust.delta_min;
             }),
         ),
-        ("default (all of them)", FarcParams::paper(2)),
+        (
+            "clipped default before #14 (all of them)",
+            FarcParams {
+                robustness: robust.clone(),
+                ..FarcParams::paper(2)
+            },
+        ),
+        ("bounded default (Eqs. B3–B8)", FarcParams::paper(2)),
     ];
     for (label, params) in &ablations {
         let spec = ControllerSpec::Farc(Box::new(params.clone()));
@@ -480,5 +504,172 @@ pub fn report(long_s: f64) -> Result<String> {
         );
     }
     w(&mut out, "");
+    recovery_section(&mut out)?;
+    gravity_section(&mut out)?;
     Ok(out)
+}
+
+/// Section 9: other gravities on the ground model; the paper's PD with the arm's gravity
+/// term (`Named::spec_for`) and with Earth's.
+fn gravity_section(out: &mut String) -> Result<()> {
+    let _ = writeln!(
+        out,
+        "## 9. Other gravities (ground model, Table 1 arm, the paper's 10 s case)\n\n\
+         | gravity (m/s²) | FARC (default) task RMS (mm) | peak τ1 / τ2 (N·m) | PD + the arm's gravity term (mm) | \
+         PD + Earth's gravity term (mm) |\n|---|---|---|---|---|"
+    );
+    for (name, g) in [("Earth", 9.81), ("Mars", 3.71), ("Moon", 1.62)] {
+        let mut sc = Scenario::paper(Schedule::Ground);
+        sc.arm.gravity = [0.0, -g];
+        let (s, m) = measure(&sc, &Named::Farc.spec(None), &[(2.0, 10.0)])?;
+        let (_, pd) = measure(&sc, &Named::Pd.spec_for(None, &sc.arm), &[(2.0, 10.0)])?;
+        let (_, pd_earth) = measure(&sc, &Named::Pd.spec(None), &[(2.0, 10.0)])?;
+        let _ = writeln!(
+            out,
+            "| {name} {g} | {} | {:.1} / {:.1} | {} | {} |",
+            mm(m[0].task_rms),
+            s.tau_peak[0],
+            s.tau_peak[1],
+            mm(pd[0].task_rms),
+            mm(pd_earth[0].task_rms)
+        );
+    }
+    let _ = writeln!(out);
+    Ok(())
+}
+
+/// Section 8: the disturbances of the live loop, injected offline.
+fn recovery_section(out: &mut String) -> Result<()> {
+    use crate::runner::{Disturbance, Row, run_with};
+    let _ = writeln!(
+        out,
+        "## 8. Recovery from what the live loop meets\n\n\
+         Injected at t_d = 21.3 s (a moving start: at 0 s, from q = [0, 1] rad, q̇ = [2, −2] rad/s), \
+         study noise (seed 1), |τ| ≤ 200 N·m. After = [t_d + 2, t_d + 6] s. Gap: the controller keeps \
+         the measurement of t_d for 50 ms; garbage: 20 ms of q uniform in ±π rad, q̇ in ±20 rad/s; \
+         restart: a fresh controller whose trajectory starts again (as a restarted node). Tested: \
+         `closed_loop/tests/bounded.rs`.\n\n\
+         | controller | model | disturbance | at limit in [t_d, t_d + 2] (%) | at limit after (%) | \
+         task RMS after (mm) | undisturbed (mm) | min δ after | max ε̂ after | max θ_w after | run |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|"
+    );
+    struct W {
+        from: f64,
+        to: f64,
+        sat: usize,
+        n: usize,
+        sq: f64,
+        delta: f64,
+        eps: f64,
+        thw: f64,
+    }
+    impl W {
+        fn new(from: f64, to: f64) -> Self {
+            W {
+                from,
+                to,
+                sat: 0,
+                n: 0,
+                sq: 0.0,
+                delta: f64::INFINITY,
+                eps: 0.0,
+                thw: 0.0,
+            }
+        }
+        fn add(&mut self, r: &Row) {
+            if r.t < self.from - 1e-9 || r.t >= self.to - 1e-9 {
+                return;
+            }
+            self.n += 1;
+            self.sq += r.task_error().powi(2);
+            if r.tau.iter().any(|t| t.abs() >= 200.0 - 1e-9) {
+                self.sat += 1;
+            }
+            self.delta = self.delta.min(r.adaptive.delta);
+            self.eps = self.eps.max(r.adaptive.eps_hat_max);
+            self.thw = self.thw.max(r.adaptive.theta_w_max);
+        }
+        fn pct(&self) -> f64 {
+            100.0 * self.sat as f64 / self.n.max(1) as f64
+        }
+        fn rms(&self) -> f64 {
+            (self.sq / self.n.max(1) as f64).sqrt()
+        }
+    }
+    let t_d = 21.3;
+    for named in [Named::Farc, Named::FarcClipped] {
+        for sched in [Schedule::Ground, Schedule::Space] {
+            for what in ["gap", "garbage", "restart", "moving start"] {
+                let mut sc = Scenario::paper(sched);
+                sc.duration = t_d + 6.0;
+                sc.noise = Some(Noise {
+                    q_std: 1e-4,
+                    qd_std: 1e-3,
+                    seed: 1,
+                });
+                let clean = sc.clone();
+                let mut from = t_d;
+                match what {
+                    "gap" => sc.disturbances.push(Disturbance::Hold {
+                        from: t_d,
+                        duration: 0.05,
+                    }),
+                    "garbage" => sc.disturbances.push(Disturbance::Garbage {
+                        from: t_d,
+                        duration: 0.02,
+                        q_amp: std::f64::consts::PI,
+                        qd_amp: 20.0,
+                    }),
+                    "restart" => sc.disturbances.push(Disturbance::Restart { at: t_d }),
+                    _ => {
+                        sc.initial_state = Some((vec![0.0, 1.0], vec![2.0, -2.0]));
+                        from = 0.0;
+                    }
+                }
+                let spec = named.spec(Some(200.0));
+                let mut during = W::new(from, from + 2.0);
+                let mut after = W::new(from + 2.0, from + 6.0);
+                let s = run_with(&sc, &spec, |r| {
+                    during.add(r);
+                    after.add(r);
+                })?;
+                let mut base = W::new(from + 2.0, from + 6.0);
+                run_with(&clean, &spec, |r| base.add(r))?;
+                let _ = writeln!(
+                    out,
+                    "| {} | {} | {what} | {:.1} | {:.2} | {} | {} | {:.4} | {:.3} | {:.2} | {} |",
+                    named.label(),
+                    sched.name(),
+                    during.pct(),
+                    after.pct(),
+                    mm(after.rms()),
+                    mm(base.rms()),
+                    after.delta,
+                    after.eps,
+                    after.thw,
+                    verdict(&s)
+                );
+            }
+        }
+    }
+    let _ = writeln!(out);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rerunning_the_study_keeps_the_marked_sections_and_replaces_the_rest() {
+        let old =
+            format!("# old study\nstale numbers\n{KEPT_MARKER} soak -->\n## 10. soak\nkept\n");
+        let new = keep_marked_sections("# new study\nfresh\n".into(), &old);
+        assert_eq!(
+            new,
+            format!("# new study\nfresh\n{KEPT_MARKER} soak -->\n## 10. soak\nkept\n")
+        );
+        // Without a marker the old file is dropped.
+        assert_eq!(keep_marked_sections("x\n".into(), "old\n"), "x\n");
+    }
 }

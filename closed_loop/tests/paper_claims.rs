@@ -328,3 +328,23 @@ fn plant_default_start_is_the_circle_start() {
         assert!((r.qd[i] - plant_sim::PAPER_CIRCLE_START_QD[i]).abs() < 1e-12);
     }
 }
+
+/// Claim: the paper's PD compensates the gravity of the arm it runs on. For Table 1's arm
+/// its model is exactly the paper's (9.81 m/s^2); on the Moon (1.62) and Mars (3.71) with
+/// the arm's gravity it tracks as on Earth (< 10 mm RMS on the ground), while the Earth
+/// gravity term there is a constant error (> 50 mm).
+#[test]
+fn pd_gravity_term_uses_the_arms_configured_gravity() {
+    assert_eq!(
+        closed_loop::cases::pd_gravity_model(&ArmParams::paper()),
+        farc_controller::GravityModel::paper()
+    );
+    for g in [1.62, 3.71] {
+        let mut sc = Scenario::paper(Schedule::Ground);
+        sc.arm.gravity = [0.0, -g];
+        let (_, right) = measure(&sc, &Named::Pd.spec_for(None, &sc.arm), &[(2.0, 10.0)]).unwrap();
+        let (_, earth) = measure(&sc, &Named::Pd.spec(None), &[(2.0, 10.0)]).unwrap();
+        assert!(right[0].task_rms < 10e-3, "g = {g}: {}", right[0].task_rms);
+        assert!(earth[0].task_rms > 50e-3, "g = {g}: {}", earth[0].task_rms);
+    }
+}

@@ -220,10 +220,6 @@ fn run_case(
     Ok((summary, rows, acc.finish()))
 }
 
-/// In the study's output file, everything from this line on is kept when the study is
-/// rerun (sections measured by other commands, each with its command).
-const KEPT_MARKER: &str = "<!-- kept by `farc_offline study`:";
-
 /// One soak run: a Markdown table, one row per window.
 fn soak(
     sc: &Scenario,
@@ -460,7 +456,7 @@ fn main() -> Result<()> {
             let label = format!("{} — {}", controller.label(), schedule.name());
             let (s, rows, m) = run_case(
                 &sc,
-                &controller.spec(torque_limit),
+                &controller.spec_for(torque_limit, &sc.arm),
                 Some(&csv),
                 bag.as_deref(),
                 cli.quiet,
@@ -538,11 +534,8 @@ fn main() -> Result<()> {
             }
             // Sections measured by other commands (long soaks) follow the marker and are
             // kept as they are.
-            if let Ok(old) = std::fs::read_to_string(&out)
-                && let Some(i) = old.find(KEPT_MARKER)
-            {
-                report.push('\n');
-                report.push_str(&old[i..]);
+            if let Ok(old) = std::fs::read_to_string(&out) {
+                report = closed_loop::study::keep_marked_sections(report, &old);
             }
             std::fs::write(&out, report)?;
             eprintln!("wrote {}", out.display());
