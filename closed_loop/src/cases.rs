@@ -6,7 +6,7 @@ use farc_controller::{FarcParams, GravityModel, PdParams, Robustness};
 use plant_sim::ArmParams;
 use serde::{Deserialize, Serialize};
 
-use crate::runner::ControllerSpec;
+use crate::runner::{ComputedTorque, ControllerSpec};
 
 /// The controllers the study compares.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -23,15 +23,19 @@ pub enum Named {
     Pd,
     /// A plain PD with FARC's effective gains kp = beta Lambda = 25000, kd = beta = 500.
     PdEffective,
+    /// Computed torque with the plant's true model (an ideal, model-based bound): error
+    /// dynamics e'' + 100 e' + 2500 e = 0 (Lambda = 50, critically damped).
+    ComputedTorque,
 }
 
 impl Named {
-    pub const ALL: [Named; 5] = [
+    pub const ALL: [Named; 6] = [
         Named::Farc,
         Named::FarcPrinted,
         Named::FarcClipped,
         Named::Pd,
         Named::PdEffective,
+        Named::ComputedTorque,
     ];
 
     pub fn label(self) -> &'static str {
@@ -41,6 +45,7 @@ impl Named {
             Named::FarcClipped => "FARC (clipped, before #14)",
             Named::Pd => "PD + gravity (paper)",
             Named::PdEffective => "PD kp=25000 kd=500",
+            Named::ComputedTorque => "Computed torque (true model)",
         }
     }
 
@@ -51,6 +56,7 @@ impl Named {
             Named::FarcClipped => "farc_clipped",
             Named::Pd => "pd",
             Named::PdEffective => "pd_effective",
+            Named::ComputedTorque => "computed_torque",
         }
     }
 
@@ -80,6 +86,11 @@ impl Named {
                 p.torque_limit = vec![lim; 2];
                 ControllerSpec::Pd(p)
             }
+            Named::ComputedTorque => ControllerSpec::ComputedTorque(ComputedTorque {
+                kp: 2500.0,
+                kd: 100.0,
+                torque_limit: lim,
+            }),
         }
     }
 

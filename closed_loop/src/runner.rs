@@ -104,11 +104,29 @@ impl Disturbance {
     }
 }
 
+/// Computed torque with the plant's **true** model, a model-based ideal for comparison
+/// (it reads the plant: not a controller one could deploy):
+/// `tau = W(x)^-1 (qdd_ref + kd ed + kp e - U(x))` with `U`, `W` of Eq. (8) at the plant's
+/// true state (`Plant::true_u_w`) and `e`, `ed` from the measured state; clamped to the
+/// limit. Closed loop without limit, delay or noise: `ë + kd ė + kp e = 0`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ComputedTorque {
+    /// [1/s^2].
+    pub kp: f64,
+    /// [1/s].
+    pub kd: f64,
+    /// Per-joint torque limit [N m] (`inf` = none).
+    pub torque_limit: f64,
+}
+
 /// The controller to run.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ControllerSpec {
     Farc(Box<FarcParams>),
     Pd(PdParams),
+    /// Runs inside the runner (it needs the plant's model); [`ControllerSpec::build`]
+    /// refuses it.
+    ComputedTorque(ComputedTorque),
 }
 
 impl ControllerSpec {
@@ -116,6 +134,9 @@ impl ControllerSpec {
         Ok(match self {
             ControllerSpec::Farc(p) => Controller::Farc(Box::new(FarcLaw::new((**p).clone())?)),
             ControllerSpec::Pd(p) => Controller::Pd(Box::new(PdController::new(p.clone())?)),
+            ControllerSpec::ComputedTorque(_) => {
+                anyhow::bail!("computed torque reads the plant's model: only the runner runs it")
+            }
         })
     }
 
@@ -123,6 +144,7 @@ impl ControllerSpec {
         match self {
             ControllerSpec::Farc(_) => "farc",
             ControllerSpec::Pd(_) => "pd",
+            ControllerSpec::ComputedTorque(_) => "computed_torque",
         }
     }
 }
@@ -296,13 +318,18 @@ pub fn run_with(
     spec: &ControllerSpec,
     mut visit: impl FnMut(&Row),
 ) -> anyhow::Result<RunSummary> {
-    let mut controller = spec.build()?;
+    let ct = match spec {
+        ControllerSpec::ComputedTorque(c) => Some(c.clone()),
+        _ => None,
+    };
+    let mut controller = match ct {
+        None => Some(spec.build()?),
+        Some(_) => None,
+    };
     let n = scenario.arm.n();
-    anyhow::ensure!(
-        controller.n() == n,
-        "controller has {} joints, arm has {n}",
-        controller.n()
-    );
+    if let Some(c) = &controller {
+        anyhow::ensure!(c.n() == n, "controller has {} joints, arm has {n}", c.n());
+    }
     scenario.trajectory.validate(n)?;
     anyhow::ensure!(
         scenario.initial_error.len() == n,
@@ -388,7 +415,9 @@ pub fn run_with(
             if let Disturbance::Restart { at } = *d
                 && (t - at).abs() < 0.5 * dt
             {
-                controller = spec.build()?;
+                if controller.is_some() {
+                    controller = Some(spec.build()?);
+                }
                 t_ref0 = t;
             }
         }
@@ -441,7 +470,31 @@ pub fn run_with(
         }
 
         scenario.trajectory.sample(t - t_ref0, &mut reference);
-        if let Err(e) = controller.step(q_meas, qd_meas, &reference, dt, &mut row.tau) {
+        let stepped = match (&mut controller, &ct) {
+            (Some(c), _) => c
+                .step(q_meas, qd_meas, &reference, dt, &mut row.tau)
+                .map_err(|e| e.to_string()),
+            (None, Some(c)) => {
+                plant.true_u_w(&mut u_true, &mut w_true)?;
+                let y = nalgebra::DVector::from_fn(n, |i, _| {
+                    reference.qdd[i]
+                        + c.kd * (reference.qd[i] - qd_meas[i])
+                        + c.kp * (reference.q[i] - q_meas[i])
+                        - u_true[i]
+                });
+                match w_true.clone().lu().solve(&y) {
+                    Some(tau) => {
+                        for i in 0..n {
+                            row.tau[i] = tau[i].clamp(-c.torque_limit, c.torque_limit);
+                        }
+                        Ok(())
+                    }
+                    None => Err("W(x) is singular".to_string()),
+                }
+            }
+            (None, None) => unreachable!("a spec is a law or computed torque"),
+        };
+        if let Err(e) = stepped {
             summary.diverged = Some(Divergence {
                 t,
                 reason: format!("controller: {e}"),
@@ -457,7 +510,7 @@ pub fn run_with(
         row.ee_ref = farc_controller::trajectory::planar_fk(&link_lengths, &reference.q);
         row.base = plant.base_pose();
         row.mode = plant.mode();
-        if let Controller::Farc(law) = &controller {
+        if let Some(Controller::Farc(law)) = &controller {
             let terms = law.terms();
             row.delta = terms.delta;
             row.s = terms.s;

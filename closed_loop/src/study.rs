@@ -108,7 +108,9 @@ pub fn report(long_s: f64) -> Result<String> {
          Controllers: **FARC (default)** = Table 2 with ε = 0.1, bounded by construction (box projections, \
          leakage, a noise-sized dead zone; `docs/paper-notes.md`, Eqs. B1–B9); **FARC (clipped, before #14)** = \
          the previous default (ε = 0.1 and clips); **FARC (as printed)** = Table 2 exactly; **PD + gravity** = the paper's baseline (kp = 250, kd = 25, \
-         ground G(q) also in orbit); **PD kp=25000 kd=500** = a plain PD with FARC's effective gains β·Λ and β.\n",
+         ground G(q) also in orbit); **PD kp=25000 kd=500** = a plain PD with FARC's effective gains β·Λ and β; \
+         **Computed torque (true model)** = τ = W(x)⁻¹(q̈_ref + 100 ė + 2500 e − U(x)) with the plant's own U, W \
+         (an ideal bound that reads the plant, not a deployable controller).\n",
     );
 
     // A. The paper's cases.

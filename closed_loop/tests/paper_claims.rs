@@ -348,3 +348,18 @@ fn pd_gravity_term_uses_the_arms_configured_gravity() {
         assert!(earth[0].task_rms > 50e-3, "g = {g}: {}", earth[0].task_rms);
     }
 }
+
+/// Claim: computed torque with the plant's true model (the ideal bound a learning law
+/// approaches) leaves only the zero-order-hold error: < 0.01 mm RMS on both models, more
+/// than 100 times below the default FARC.
+#[test]
+fn computed_torque_with_the_true_model_is_the_ideal_bound() {
+    for schedule in [Schedule::Ground, Schedule::Space] {
+        let ct = task_rms(schedule, Named::ComputedTorque);
+        let farc = task_rms(schedule, Named::Farc);
+        assert!(ct < 0.01e-3, "{schedule:?}: {ct}");
+        assert!(ct * 100.0 < farc, "{schedule:?}: {ct} vs FARC {farc}");
+    }
+    // It reads the plant: the runner runs it, nothing else builds it.
+    assert!(Named::ComputedTorque.spec(None).build().is_err());
+}
