@@ -516,7 +516,8 @@ pub fn report(long_s: f64) -> Result<String> {
 fn gravity_section(out: &mut String) -> Result<()> {
     let _ = writeln!(
         out,
-        "## 9. Other gravities (ground model, Table 1 arm, the paper's 10 s case)\n\n\
+        "## 9. Other gravities and a heavier arm (the paper's 10 s case)\n\n\
+         Ground model, Table 1 arm, other gravities:\n\n\
          | gravity (m/s²) | FARC (default) task RMS (mm) | peak τ1 / τ2 (N·m) | PD + the arm's gravity term (mm) | \
          PD + Earth's gravity term (mm) |\n|---|---|---|---|---|"
     );
@@ -534,6 +535,35 @@ fn gravity_section(out: &mut String) -> Result<()> {
             s.tau_peak[1],
             mm(pd[0].task_rms),
             mm(pd_earth[0].task_rms)
+        );
+    }
+    let _ = writeln!(
+        out,
+        "\nA second link 50 % heavier (mass 3 → 4.5 kg, inertia 0.25 → 0.375 kg·m²), same controllers and \
+         parameters (FARC is model-free; the PD's gravity term is the arm's):\n\n\
+         | model | FARC (default) task RMS (mm) | peak τ1 / τ2 (N·m) | PD + the arm's gravity term (mm) | \
+         Table 1 arm, FARC (mm) |\n|---|---|---|---|---|"
+    );
+    for sched in [Schedule::Ground, Schedule::Space] {
+        let mut sc = Scenario::paper(sched);
+        sc.arm.links[1].mass *= 1.5;
+        sc.arm.links[1].inertia *= 1.5;
+        let (s, m) = measure(&sc, &Named::Farc.spec(None), &[(2.0, 10.0)])?;
+        let (_, pd) = measure(&sc, &Named::Pd.spec_for(None, &sc.arm), &[(2.0, 10.0)])?;
+        let (_, base) = measure(
+            &Scenario::paper(sched),
+            &Named::Farc.spec(None),
+            &[(2.0, 10.0)],
+        )?;
+        let _ = writeln!(
+            out,
+            "| {} | {} | {:.1} / {:.1} | {} | {} |",
+            sched.name(),
+            mm(m[0].task_rms),
+            s.tau_peak[0],
+            s.tau_peak[1],
+            mm(pd[0].task_rms),
+            mm(base[0].task_rms)
         );
     }
     let _ = writeln!(out);

@@ -13,9 +13,10 @@
 //!   states, a controller restart, a start onto a moving arm) the torque is off its limit
 //!   within 2 s and the tracking error is back to that of the undisturbed run.
 //!
-//! Cost (release, on the 2-core CI machine, measured 2026-12-17): the hour-long runs
-//! take ~20 s of CPU each (three in parallel threads: ~35 s wall with the harness's other
-//! tests), the ratchet contrast ~5 s, the recovery cases ~10 s together.
+//! Cost (release, this 2-core machine under the other session's load, measured 2026-12-17):
+//! the whole file ~30 s wall, ~60 s CPU — the hour-long runs ~20 s of CPU each (three
+//! parallel threads), the ratchet contrast ~5 s, the recovery cases ~10 s together, the
+//! moving-start contrast < 1 s.
 
 use std::thread;
 
@@ -302,5 +303,23 @@ fn default_farc_recovers_within_two_seconds_from_live_loop_disturbances() {
     }
     for h in handles {
         h.join().unwrap();
+    }
+}
+
+/// Contrast (the recovery invariant can fail): the variant bounded only by clips, started
+/// onto the same moving arm, ends with δ on its floor and ε̂ on their clip and chatters at
+/// the torque limit in most periods of [2, 6] s (measured: ~93 % ground, ~99 % orbit).
+#[test]
+fn clipped_variant_stays_at_the_torque_limit_after_a_moving_start() {
+    for schedule in [Schedule::Ground, Schedule::Space] {
+        let mut sc = Scenario::paper(schedule);
+        sc.duration = 6.0;
+        sc.noise = noise(1, 1.0);
+        sc.initial_state = Some((vec![0.0, 1.0], vec![2.0, -2.0]));
+        let (s, w) = run_windows(&sc, Named::FarcClipped, &[(2.0, 6.0)]);
+        assert!(s.diverged.is_none());
+        let frac = w[0].saturated as f64 / w[0].samples as f64;
+        assert!(frac > 0.5, "{schedule:?}: at the limit {frac}");
+        assert!(w[0].peak.delta <= 1e-3 + 1e-12, "{:?}", w[0].peak);
     }
 }
