@@ -4,7 +4,7 @@
 use std::fmt::Write as _;
 
 use anyhow::Result;
-use farc_controller::FarcParams;
+use farc_controller::{FarcParams, TrajectoryConfig};
 
 use crate::cases::Named;
 use crate::metrics::{Metrics, MetricsAcc};
@@ -508,7 +508,116 @@ pub fn report(long_s: f64) -> Result<String> {
     w(&mut out, "");
     recovery_section(&mut out)?;
     gravity_section(&mut out)?;
+    partition_section(&mut out)?;
     Ok(out)
+}
+
+/// Section 11: how well can a fuzzy basis represent the true U(x), W(x) along the circle
+/// at all? Best least-squares fit of its consequents (what an ideal adaptation could reach),
+/// as a relative RMS residual, for Table 2's partition and for partitions fitted to the
+/// circle's range of q (q1 in [-1.55, -0.76], q2 in [1.91, 2.58] rad, |qd| < 0.6 rad/s).
+fn partition_section(out: &mut String) -> Result<()> {
+    use farc_controller::trajectory::{RefSample, Trajectory};
+    use farc_controller::{FuzzyBasis, FuzzyConfig, GaussianSet};
+    use nalgebra::DMatrix;
+    use plant_sim::{ArmParams, Mode, Plant};
+    let _ = writeln!(
+        out,
+        "## 11. Can the fuzzy basis represent U and W on the circle? (best least-squares fit)\n\n\
+         The true U(x), W(x) of Eq. (8) sampled every 10 ms over one period of the Table 2 circle \
+         (4 s), fitted by least squares on each basis, keeping only the directions of the regressor ξ whose \
+         singular value is above 1e-3 of the largest (the others are excited a million times less and a \
+         gradient adaptation does not learn them in any useful time; without this cut, 400 samples of a closed \
+         curve are interpolated to round-off by any of these bases, with huge coefficients). Relative RMS \
+         residual = RMS ‖fit − truth‖ / RMS ‖truth‖ (W: Frobenius).\n\n\
+         | basis | rules | directions kept (ground) | ground U | ground W | orbit U | orbit W |\n|---|---|---|---|---|---|---|"
+    );
+    let sets = |lo: f64, hi: f64, k: usize| -> Vec<GaussianSet> {
+        let step = (hi - lo) / (k - 1) as f64;
+        (0..k)
+            .map(|i| GaussianSet {
+                centre: lo + step * i as f64,
+                width: step,
+            })
+            .collect()
+    };
+    let bases: Vec<(&str, FuzzyConfig)> = vec![
+        (
+            "Table 2: 3 sets (−4, 0, 4; width 2) on q1, q2, q̇1, q̇2",
+            FuzzyConfig::paper(2),
+        ),
+        (
+            "5 sets on q1 ∈ [−1.6, −0.7] and on q2 ∈ [1.9, 2.6]",
+            FuzzyConfig {
+                inputs: vec![0, 1],
+                sets: vec![sets(-1.6, -0.7, 5), sets(1.9, 2.6, 5)],
+            },
+        ),
+        (
+            "5 × 5 on q as above, × 3 sets on q̇1, q̇2 ∈ [−0.6, 0.6]",
+            FuzzyConfig {
+                inputs: vec![0, 1, 2, 3],
+                sets: vec![
+                    sets(-1.6, -0.7, 5),
+                    sets(1.9, 2.6, 5),
+                    sets(-0.6, 0.6, 3),
+                    sets(-0.6, 0.6, 3),
+                ],
+            },
+        ),
+    ];
+    let tr = TrajectoryConfig::default();
+    let mut r = RefSample::zeros(2);
+    for (label, cfg) in bases {
+        let mut basis = FuzzyBasis::new(cfg);
+        let m = basis.rules();
+        let mut cells = Vec::new();
+        let mut ranks = Vec::new();
+        for mode in [Mode::Ground, Mode::Space] {
+            let mut plant = Plant::new(ArmParams::paper(), mode)?;
+            let k = 400;
+            let mut xi = DMatrix::zeros(k, m);
+            let mut u = DMatrix::zeros(k, 2);
+            let mut w = DMatrix::zeros(k, 4);
+            let (mut ui, mut wi) = (vec![0.0; 2], DMatrix::zeros(2, 2));
+            for s in 0..k {
+                tr.sample(s as f64 * 0.01, &mut r);
+                plant.reset(&r.q, &r.qd)?;
+                plant.true_u_w(&mut ui, &mut wi)?;
+                let x = [r.q[0], r.q[1], r.qd[0], r.qd[1]];
+                for (j, v) in basis.evaluate(&x).iter().enumerate() {
+                    xi[(s, j)] = *v;
+                }
+                u[(s, 0)] = ui[0];
+                u[(s, 1)] = ui[1];
+                for a in 0..4 {
+                    w[(s, a)] = wi[(a / 2, a % 2)];
+                }
+            }
+            let svd = xi.clone().svd(true, true);
+            let smax = svd.singular_values.max();
+            let tol = 1e-3 * smax;
+            let kept = svd.singular_values.iter().filter(|v| **v > tol).count();
+            if mode == Mode::Ground {
+                ranks.push(kept);
+            }
+            for target in [&u, &w] {
+                let theta = svd
+                    .solve(target, tol)
+                    .map_err(|e| anyhow::anyhow!("least squares: {e}"))?;
+                let resid = &xi * theta - target;
+                let rel = resid.norm() / target.norm();
+                cells.push(format!("{rel:.3}"));
+            }
+        }
+        let _ = writeln!(
+            out,
+            "| {label} | {m} | {} | {} | {} | {} | {} |",
+            ranks[0], cells[0], cells[1], cells[2], cells[3]
+        );
+    }
+    let _ = writeln!(out);
+    Ok(())
 }
 
 /// Section 9: other gravities on the ground model; the paper's PD with the arm's gravity
