@@ -509,7 +509,74 @@ pub fn report(long_s: f64) -> Result<String> {
     recovery_section(&mut out)?;
     gravity_section(&mut out)?;
     partition_section(&mut out)?;
+    transfer_section(&mut out)?;
     Ok(out)
+}
+
+/// Section 12: trajectories the parameters were not chosen for.
+fn transfer_section(out: &mut String) -> Result<()> {
+    use farc_controller::trajectory::{JointSinusoid, Sampled};
+    let _ = writeln!(
+        out,
+        "## 12. Other trajectories (same parameters; 10 s, start on the reference, task RMS over [2, 10] s, mm)\n\n\
+         Figure-eight: a 1:2 Lissajous figure in joint space, q1 = −1.0 + 0.5 sin t, q2 = 1.8 + 0.4 sin 2t \
+         [rad] (q̇2 up to 0.8 rad/s). Waypoints: a C¹ cubic spline through \
+         q = (−0.96, 1.92), (−0.3, 1.2), (0.4, 1.6), (−0.5, 2.4), (−1.4, 1.0), (−0.96, 1.92) rad at \
+         t = 0, 2, …, 10 s (sweeps q1 over 1.8 rad and q2 over 1.4 rad, outside the circle's range).\n\n\
+         | trajectory — model | FARC (default) | peak τ1 / τ2 (N·m) | FARC (as printed) | PD kp=25000 kd=500 | PD + gravity (paper) | Computed torque (true model) |\n\
+         |---|---|---|---|---|---|---|"
+    );
+    let eight = TrajectoryConfig::Sinusoid(JointSinusoid {
+        offset: vec![-1.0, 1.8],
+        amplitude: vec![0.5, 0.4],
+        omega: vec![1.0, 2.0],
+        phase: vec![0.0, 0.0],
+    });
+    let waypoints = TrajectoryConfig::Sampled(Sampled {
+        t: (0..6).map(|k| 2.0 * k as f64).collect(),
+        q: vec![
+            vec![-0.96, 1.92],
+            vec![-0.3, 1.2],
+            vec![0.4, 1.6],
+            vec![-0.5, 2.4],
+            vec![-1.4, 1.0],
+            vec![-0.96, 1.92],
+        ],
+    });
+    for (name, tr) in [("figure-eight", eight), ("waypoints", waypoints)] {
+        for sched in [Schedule::Ground, Schedule::Space] {
+            let mut sc = Scenario::paper(sched);
+            sc.trajectory = tr.clone();
+            let mut cells = Vec::new();
+            let mut peak = String::new();
+            for named in [
+                Named::Farc,
+                Named::FarcPrinted,
+                Named::PdEffective,
+                Named::Pd,
+                Named::ComputedTorque,
+            ] {
+                let (s, m) = measure(&sc, &named.spec(None), &[(2.0, 10.0)])?;
+                cells.push(if s.diverged.is_some() {
+                    "diverged".to_string()
+                } else {
+                    mm(m[0].task_rms)
+                });
+                if named == Named::Farc {
+                    peak = format!("{:.1} / {:.1}", s.tau_peak[0], s.tau_peak[1]);
+                }
+            }
+            let _ = writeln!(
+                out,
+                "| {name} — {} | {} | {peak} | {} |",
+                sched.name(),
+                cells[0],
+                cells[1..].join(" | ")
+            );
+        }
+    }
+    let _ = writeln!(out);
+    Ok(())
 }
 
 /// Section 11: how well can a fuzzy basis represent the true U(x), W(x) along the circle
