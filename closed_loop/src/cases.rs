@@ -1,10 +1,12 @@
 //! Named controllers and the standard cases of the paper reproduction, shared by the
 //! command line, the study and the tests.
 
-use farc_controller::{FarcParams, PdParams};
+use farc_controller::pd::GravityLink;
+use farc_controller::{FarcParams, GravityModel, PdParams, Robustness};
+use plant_sim::ArmParams;
 use serde::{Deserialize, Serialize};
 
-use crate::runner::ControllerSpec;
+use crate::runner::{ComputedTorque, ControllerSpec};
 
 /// The controllers the study compares.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -14,26 +16,36 @@ pub enum Named {
     Farc,
     /// FARC exactly as printed with Table 2 (eps = 0.001, no projections).
     FarcPrinted,
+    /// The default variant before issue 14: eps = 0.1 and clips (delta >= 1e-3,
+    /// eps_hat <= 10, |theta_i| <= 1e3), anti-windup on theta only. For comparison.
+    FarcClipped,
     /// The paper's PD: kp = 250, kd = 25, ground gravity term.
     Pd,
     /// A plain PD with FARC's effective gains kp = beta Lambda = 25000, kd = beta = 500.
     PdEffective,
+    /// Computed torque with the plant's true model (an ideal, model-based bound): error
+    /// dynamics e'' + 100 e' + 2500 e = 0 (Lambda = 50, critically damped).
+    ComputedTorque,
 }
 
 impl Named {
-    pub const ALL: [Named; 4] = [
+    pub const ALL: [Named; 6] = [
         Named::Farc,
         Named::FarcPrinted,
+        Named::FarcClipped,
         Named::Pd,
         Named::PdEffective,
+        Named::ComputedTorque,
     ];
 
     pub fn label(self) -> &'static str {
         match self {
             Named::Farc => "FARC (default)",
             Named::FarcPrinted => "FARC (as printed)",
+            Named::FarcClipped => "FARC (clipped, before #14)",
             Named::Pd => "PD + gravity (paper)",
             Named::PdEffective => "PD kp=25000 kd=500",
+            Named::ComputedTorque => "Computed torque (true model)",
         }
     }
 
@@ -41,8 +53,10 @@ impl Named {
         match self {
             Named::Farc => "farc",
             Named::FarcPrinted => "farc_printed",
+            Named::FarcClipped => "farc_clipped",
             Named::Pd => "pd",
             Named::PdEffective => "pd_effective",
+            Named::ComputedTorque => "computed_torque",
         }
     }
 
@@ -50,11 +64,14 @@ impl Named {
     pub fn spec(self, torque_limit: Option<f64>) -> ControllerSpec {
         let lim = torque_limit.unwrap_or(f64::INFINITY);
         match self {
-            Named::Farc | Named::FarcPrinted => {
-                let mut p = if self == Named::Farc {
-                    FarcParams::paper(2)
-                } else {
-                    FarcParams::paper_as_printed(2)
+            Named::Farc | Named::FarcPrinted | Named::FarcClipped => {
+                let mut p = match self {
+                    Named::Farc => FarcParams::paper(2),
+                    Named::FarcClipped => FarcParams {
+                        robustness: Robustness::clipped(),
+                        ..FarcParams::paper(2)
+                    },
+                    _ => FarcParams::paper_as_printed(2),
                 };
                 p.torque_limit = vec![lim; 2];
                 ControllerSpec::Farc(Box::new(p))
@@ -69,6 +86,53 @@ impl Named {
                 p.torque_limit = vec![lim; 2];
                 ControllerSpec::Pd(p)
             }
+            Named::ComputedTorque => ControllerSpec::ComputedTorque(ComputedTorque {
+                kp: 2500.0,
+                kd: 100.0,
+                torque_limit: lim,
+            }),
         }
+    }
+
+    /// [`Named::spec`] for a given arm: the paper's PD then compensates the gravity of that
+    /// arm (its links and its configured gravity, in the base frame at its mount attitude)
+    /// instead of Table 1's arm under 9.81 m/s^2. The other controllers are model-free and
+    /// unchanged.
+    pub fn spec_for(self, torque_limit: Option<f64>, arm: &ArmParams) -> ControllerSpec {
+        match (self, self.spec(torque_limit)) {
+            (Named::Pd, ControllerSpec::Pd(mut p)) => {
+                p.gravity_model = pd_gravity_model(arm);
+                let n = arm.n();
+                if p.kp.len() != n {
+                    p.kp = vec![p.kp[0]; n];
+                    p.kd = vec![p.kd[0]; n];
+                    p.torque_limit = vec![p.torque_limit[0]; n];
+                }
+                ControllerSpec::Pd(p)
+            }
+            (_, spec) => spec,
+        }
+    }
+}
+
+/// The PD baseline's gravity model of `arm`: its links, and its gravity rotated from the
+/// inertial frame into the base frame at the mount attitude (where the ground model clamps
+/// the base).
+pub fn pd_gravity_model(arm: &ArmParams) -> GravityModel {
+    let [gx, gy] = arm.gravity;
+    let th = arm.base.mount_pose[2];
+    let (s, c) = th.sin_cos();
+    GravityModel {
+        links: arm
+            .links
+            .iter()
+            .map(|l| GravityLink {
+                a: l.a,
+                length: l.length(),
+                mass: l.mass,
+            })
+            .collect(),
+        // R(theta0)^T g.
+        gravity: [c * gx + s * gy, -s * gx + c * gy],
     }
 }

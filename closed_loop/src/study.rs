@@ -4,11 +4,26 @@
 use std::fmt::Write as _;
 
 use anyhow::Result;
-use farc_controller::FarcParams;
+use farc_controller::{FarcParams, TrajectoryConfig};
 
 use crate::cases::Named;
 use crate::metrics::{Metrics, MetricsAcc};
 use crate::runner::{ControllerSpec, Noise, RunSummary, Scenario, Schedule, run_with};
+
+/// In the study's output file, everything from this line on is kept when the study is
+/// rerun (sections measured by other commands, each with its command).
+pub const KEPT_MARKER: &str = "<!-- kept by `farc_offline study`:";
+
+/// The new report followed by the part of the old file from [`KEPT_MARKER`] on, if any.
+pub fn keep_marked_sections(mut report: String, old: &str) -> String {
+    if let Some(i) = old.find(KEPT_MARKER) {
+        if !report.ends_with('\n') {
+            report.push('\n');
+        }
+        report.push_str(&old[i..]);
+    }
+    report
+}
 
 /// Run and accumulate metrics over several windows.
 pub fn measure(
@@ -90,9 +105,12 @@ pub fn report(long_s: f64) -> Result<String> {
         "Produced by `cargo run --release -p closed_loop --bin farc_offline -- study --out docs/results.md` \
          (deterministic: rerunning gives the same numbers). Arm: Table 1; trajectory: Table 2 circle; \
          1 kHz control with zero-order hold, RK4 at 1 ms; metrics over t ∈ [2, 10] s unless stated. \
-         Controllers: **FARC (default)** = Table 2 with ε = 0.1 and projections (see `docs/paper-notes.md`); \
-         **FARC (as printed)** = Table 2 exactly; **PD + gravity** = the paper's baseline (kp = 250, kd = 25, \
-         ground G(q) also in orbit); **PD kp=25000 kd=500** = a plain PD with FARC's effective gains β·Λ and β.\n",
+         Controllers: **FARC (default)** = Table 2 with ε = 0.1, bounded by construction (box projections, \
+         leakage, a noise-sized dead zone; `docs/paper-notes.md`, Eqs. B1–B9); **FARC (clipped, before #14)** = \
+         the previous default (ε = 0.1 and clips); **FARC (as printed)** = Table 2 exactly; **PD + gravity** = the paper's baseline (kp = 250, kd = 25, \
+         ground G(q) also in orbit); **PD kp=25000 kd=500** = a plain PD with FARC's effective gains β·Λ and β; \
+         **Computed torque (true model)** = τ = W(x)⁻¹(q̈_ref + 100 ė + 2500 e − U(x)) with the plant's own U, W \
+         (an ideal bound that reads the plant, not a deployable controller).\n",
     );
 
     // A. The paper's cases.
@@ -407,7 +425,8 @@ pub fn report(long_s: f64) -> Result<String> {
         f(&mut p);
         p
     };
-    let robust = farc_controller::Robustness::robust();
+    // The departures of the previous (clipped) default, one at a time.
+    let robust = farc_controller::Robustness::clipped();
     let ablations: Vec<(&str, FarcParams)> = vec![
         ("as printed", printed.clone()),
         ("ε = 0.1", with(&|p| p.epsilon = 0.1)),
@@ -430,7 +449,14 @@ pub fn report(long_s: f64) -> Result<String> {
                 p.robustness.delta_min = robust.delta_min;
             }),
         ),
-        ("default (all of them)", FarcParams::paper(2)),
+        (
+            "clipped default before #14 (all of them)",
+            FarcParams {
+                robustness: robust.clone(),
+                ..FarcParams::paper(2)
+            },
+        ),
+        ("bounded default (Eqs. B3–B8)", FarcParams::paper(2)),
     ];
     for (label, params) in &ablations {
         let spec = ControllerSpec::Farc(Box::new(params.clone()));
@@ -480,5 +506,378 @@ pub fn report(long_s: f64) -> Result<String> {
         );
     }
     w(&mut out, "");
+    recovery_section(&mut out)?;
+    gravity_section(&mut out)?;
+    partition_section(&mut out)?;
+    transfer_section(&mut out)?;
     Ok(out)
+}
+
+/// Section 12: trajectories the parameters were not chosen for.
+fn transfer_section(out: &mut String) -> Result<()> {
+    use farc_controller::trajectory::{JointSinusoid, Sampled};
+    let _ = writeln!(
+        out,
+        "## 12. Other trajectories (same parameters; 10 s, start on the reference, task RMS over [2, 10] s, mm)\n\n\
+         Figure-eight: a 1:2 Lissajous figure in joint space, q1 = −1.0 + 0.5 sin t, q2 = 1.8 + 0.4 sin 2t \
+         [rad] (q̇2 up to 0.8 rad/s). Waypoints: a C¹ cubic spline through \
+         q = (−0.96, 1.92), (−0.3, 1.2), (0.4, 1.6), (−0.5, 2.4), (−1.4, 1.0), (−0.96, 1.92) rad at \
+         t = 0, 2, …, 10 s (sweeps q1 over 1.8 rad and q2 over 1.4 rad, outside the circle's range).\n\n\
+         | trajectory — model | FARC (default) | peak τ1 / τ2 (N·m) | FARC (as printed) | PD kp=25000 kd=500 | PD + gravity (paper) | Computed torque (true model) |\n\
+         |---|---|---|---|---|---|---|"
+    );
+    let eight = TrajectoryConfig::Sinusoid(JointSinusoid {
+        offset: vec![-1.0, 1.8],
+        amplitude: vec![0.5, 0.4],
+        omega: vec![1.0, 2.0],
+        phase: vec![0.0, 0.0],
+    });
+    let waypoints = TrajectoryConfig::Sampled(Sampled {
+        t: (0..6).map(|k| 2.0 * k as f64).collect(),
+        q: vec![
+            vec![-0.96, 1.92],
+            vec![-0.3, 1.2],
+            vec![0.4, 1.6],
+            vec![-0.5, 2.4],
+            vec![-1.4, 1.0],
+            vec![-0.96, 1.92],
+        ],
+    });
+    for (name, tr) in [("figure-eight", eight), ("waypoints", waypoints)] {
+        for sched in [Schedule::Ground, Schedule::Space] {
+            let mut sc = Scenario::paper(sched);
+            sc.trajectory = tr.clone();
+            let mut cells = Vec::new();
+            let mut peak = String::new();
+            for named in [
+                Named::Farc,
+                Named::FarcPrinted,
+                Named::PdEffective,
+                Named::Pd,
+                Named::ComputedTorque,
+            ] {
+                let (s, m) = measure(&sc, &named.spec(None), &[(2.0, 10.0)])?;
+                cells.push(if s.diverged.is_some() {
+                    "diverged".to_string()
+                } else {
+                    mm(m[0].task_rms)
+                });
+                if named == Named::Farc {
+                    peak = format!("{:.1} / {:.1}", s.tau_peak[0], s.tau_peak[1]);
+                }
+            }
+            let _ = writeln!(
+                out,
+                "| {name} — {} | {} | {peak} | {} |",
+                sched.name(),
+                cells[0],
+                cells[1..].join(" | ")
+            );
+        }
+    }
+    let _ = writeln!(out);
+    Ok(())
+}
+
+/// Section 11: how well can a fuzzy basis represent the true U(x), W(x) along the circle
+/// at all? Best least-squares fit of its consequents (what an ideal adaptation could reach),
+/// as a relative RMS residual, for Table 2's partition and for partitions fitted to the
+/// circle's range of q (q1 in [-1.55, -0.76], q2 in [1.91, 2.58] rad, |qd| < 0.6 rad/s).
+fn partition_section(out: &mut String) -> Result<()> {
+    use farc_controller::trajectory::{RefSample, Trajectory};
+    use farc_controller::{FuzzyBasis, FuzzyConfig, GaussianSet};
+    use nalgebra::DMatrix;
+    use plant_sim::{ArmParams, Mode, Plant};
+    let _ = writeln!(
+        out,
+        "## 11. Can the fuzzy basis represent U and W on the circle? (best least-squares fit)\n\n\
+         The true U(x), W(x) of Eq. (8) sampled every 10 ms over one period of the Table 2 circle \
+         (4 s), fitted by least squares on each basis, keeping only the directions of the regressor ξ whose \
+         singular value is above 1e-3 of the largest (the others are excited a million times less and a \
+         gradient adaptation does not learn them in any useful time; without this cut, 400 samples of a closed \
+         curve are interpolated to round-off by any of these bases, with huge coefficients). Relative RMS \
+         residual = RMS ‖fit − truth‖ / RMS ‖truth‖ (W: Frobenius).\n\n\
+         | basis | rules | directions kept (ground) | ground U | ground W | orbit U | orbit W |\n|---|---|---|---|---|---|---|"
+    );
+    let sets = |lo: f64, hi: f64, k: usize| -> Vec<GaussianSet> {
+        let step = (hi - lo) / (k - 1) as f64;
+        (0..k)
+            .map(|i| GaussianSet {
+                centre: lo + step * i as f64,
+                width: step,
+            })
+            .collect()
+    };
+    let bases: Vec<(&str, FuzzyConfig)> = vec![
+        (
+            "Table 2: 3 sets (−4, 0, 4; width 2) on q1, q2, q̇1, q̇2",
+            FuzzyConfig::paper(2),
+        ),
+        (
+            "5 sets on q1 ∈ [−1.6, −0.7] and on q2 ∈ [1.9, 2.6]",
+            FuzzyConfig {
+                inputs: vec![0, 1],
+                sets: vec![sets(-1.6, -0.7, 5), sets(1.9, 2.6, 5)],
+            },
+        ),
+        (
+            "5 × 5 on q as above, × 3 sets on q̇1, q̇2 ∈ [−0.6, 0.6]",
+            FuzzyConfig {
+                inputs: vec![0, 1, 2, 3],
+                sets: vec![
+                    sets(-1.6, -0.7, 5),
+                    sets(1.9, 2.6, 5),
+                    sets(-0.6, 0.6, 3),
+                    sets(-0.6, 0.6, 3),
+                ],
+            },
+        ),
+    ];
+    let tr = TrajectoryConfig::default();
+    let mut r = RefSample::zeros(2);
+    for (label, cfg) in bases {
+        let mut basis = FuzzyBasis::new(cfg);
+        let m = basis.rules();
+        let mut cells = Vec::new();
+        let mut ranks = Vec::new();
+        for mode in [Mode::Ground, Mode::Space] {
+            let mut plant = Plant::new(ArmParams::paper(), mode)?;
+            let k = 400;
+            let mut xi = DMatrix::zeros(k, m);
+            let mut u = DMatrix::zeros(k, 2);
+            let mut w = DMatrix::zeros(k, 4);
+            let (mut ui, mut wi) = (vec![0.0; 2], DMatrix::zeros(2, 2));
+            for s in 0..k {
+                tr.sample(s as f64 * 0.01, &mut r);
+                plant.reset(&r.q, &r.qd)?;
+                plant.true_u_w(&mut ui, &mut wi)?;
+                let x = [r.q[0], r.q[1], r.qd[0], r.qd[1]];
+                for (j, v) in basis.evaluate(&x).iter().enumerate() {
+                    xi[(s, j)] = *v;
+                }
+                u[(s, 0)] = ui[0];
+                u[(s, 1)] = ui[1];
+                for a in 0..4 {
+                    w[(s, a)] = wi[(a / 2, a % 2)];
+                }
+            }
+            let svd = xi.clone().svd(true, true);
+            let smax = svd.singular_values.max();
+            let tol = 1e-3 * smax;
+            let kept = svd.singular_values.iter().filter(|v| **v > tol).count();
+            if mode == Mode::Ground {
+                ranks.push(kept);
+            }
+            for target in [&u, &w] {
+                let theta = svd
+                    .solve(target, tol)
+                    .map_err(|e| anyhow::anyhow!("least squares: {e}"))?;
+                let resid = &xi * theta - target;
+                let rel = resid.norm() / target.norm();
+                cells.push(format!("{rel:.3}"));
+            }
+        }
+        let _ = writeln!(
+            out,
+            "| {label} | {m} | {} | {} | {} | {} | {} |",
+            ranks[0], cells[0], cells[1], cells[2], cells[3]
+        );
+    }
+    let _ = writeln!(out);
+    Ok(())
+}
+
+/// Section 9: other gravities on the ground model; the paper's PD with the arm's gravity
+/// term (`Named::spec_for`) and with Earth's.
+fn gravity_section(out: &mut String) -> Result<()> {
+    let _ = writeln!(
+        out,
+        "## 9. Other gravities and a heavier arm (the paper's 10 s case)\n\n\
+         Ground model, Table 1 arm, other gravities:\n\n\
+         | gravity (m/s²) | FARC (default) task RMS (mm) | peak τ1 / τ2 (N·m) | PD + the arm's gravity term (mm) | \
+         PD + Earth's gravity term (mm) |\n|---|---|---|---|---|"
+    );
+    for (name, g) in [("Earth", 9.81), ("Mars", 3.71), ("Moon", 1.62)] {
+        let mut sc = Scenario::paper(Schedule::Ground);
+        sc.arm.gravity = [0.0, -g];
+        let (s, m) = measure(&sc, &Named::Farc.spec(None), &[(2.0, 10.0)])?;
+        let (_, pd) = measure(&sc, &Named::Pd.spec_for(None, &sc.arm), &[(2.0, 10.0)])?;
+        let (_, pd_earth) = measure(&sc, &Named::Pd.spec(None), &[(2.0, 10.0)])?;
+        let _ = writeln!(
+            out,
+            "| {name} {g} | {} | {:.1} / {:.1} | {} | {} |",
+            mm(m[0].task_rms),
+            s.tau_peak[0],
+            s.tau_peak[1],
+            mm(pd[0].task_rms),
+            mm(pd_earth[0].task_rms)
+        );
+    }
+    let _ = writeln!(
+        out,
+        "\nA second link 50 % heavier (mass 3 → 4.5 kg, inertia 0.25 → 0.375 kg·m²), same controllers and \
+         parameters (FARC is model-free; the PD's gravity term is the arm's):\n\n\
+         | model | FARC (default) task RMS (mm) | peak τ1 / τ2 (N·m) | PD + the arm's gravity term (mm) | \
+         Table 1 arm, FARC (mm) |\n|---|---|---|---|---|"
+    );
+    for sched in [Schedule::Ground, Schedule::Space] {
+        let mut sc = Scenario::paper(sched);
+        sc.arm.links[1].mass *= 1.5;
+        sc.arm.links[1].inertia *= 1.5;
+        let (s, m) = measure(&sc, &Named::Farc.spec(None), &[(2.0, 10.0)])?;
+        let (_, pd) = measure(&sc, &Named::Pd.spec_for(None, &sc.arm), &[(2.0, 10.0)])?;
+        let (_, base) = measure(
+            &Scenario::paper(sched),
+            &Named::Farc.spec(None),
+            &[(2.0, 10.0)],
+        )?;
+        let _ = writeln!(
+            out,
+            "| {} | {} | {:.1} / {:.1} | {} | {} |",
+            sched.name(),
+            mm(m[0].task_rms),
+            s.tau_peak[0],
+            s.tau_peak[1],
+            mm(pd[0].task_rms),
+            mm(base[0].task_rms)
+        );
+    }
+    let _ = writeln!(out);
+    Ok(())
+}
+
+/// Section 8: the disturbances of the live loop, injected offline.
+fn recovery_section(out: &mut String) -> Result<()> {
+    use crate::runner::{Disturbance, Row, run_with};
+    let _ = writeln!(
+        out,
+        "## 8. Recovery from what the live loop meets\n\n\
+         Injected at t_d = 21.3 s (a moving start: at 0 s, from q = [0, 1] rad, q̇ = [2, −2] rad/s), \
+         study noise (seed 1), |τ| ≤ 200 N·m. After = [t_d + 2, t_d + 6] s. Gap: the controller keeps \
+         the measurement of t_d for 50 ms; garbage: 20 ms of q uniform in ±π rad, q̇ in ±20 rad/s; \
+         restart: a fresh controller whose trajectory starts again (as a restarted node). Tested: \
+         `closed_loop/tests/bounded.rs`.\n\n\
+         | controller | model | disturbance | at limit in [t_d, t_d + 2] (%) | at limit after (%) | \
+         task RMS after (mm) | undisturbed (mm) | min δ after | max ε̂ after | max θ_w after | run |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|"
+    );
+    struct W {
+        from: f64,
+        to: f64,
+        sat: usize,
+        n: usize,
+        sq: f64,
+        delta: f64,
+        eps: f64,
+        thw: f64,
+    }
+    impl W {
+        fn new(from: f64, to: f64) -> Self {
+            W {
+                from,
+                to,
+                sat: 0,
+                n: 0,
+                sq: 0.0,
+                delta: f64::INFINITY,
+                eps: 0.0,
+                thw: 0.0,
+            }
+        }
+        fn add(&mut self, r: &Row) {
+            if r.t < self.from - 1e-9 || r.t >= self.to - 1e-9 {
+                return;
+            }
+            self.n += 1;
+            self.sq += r.task_error().powi(2);
+            if r.tau.iter().any(|t| t.abs() >= 200.0 - 1e-9) {
+                self.sat += 1;
+            }
+            self.delta = self.delta.min(r.adaptive.delta);
+            self.eps = self.eps.max(r.adaptive.eps_hat_max);
+            self.thw = self.thw.max(r.adaptive.theta_w_max);
+        }
+        fn pct(&self) -> f64 {
+            100.0 * self.sat as f64 / self.n.max(1) as f64
+        }
+        fn rms(&self) -> f64 {
+            (self.sq / self.n.max(1) as f64).sqrt()
+        }
+    }
+    let t_d = 21.3;
+    for named in [Named::Farc, Named::FarcClipped] {
+        for sched in [Schedule::Ground, Schedule::Space] {
+            for what in ["gap", "garbage", "restart", "moving start"] {
+                let mut sc = Scenario::paper(sched);
+                sc.duration = t_d + 6.0;
+                sc.noise = Some(Noise {
+                    q_std: 1e-4,
+                    qd_std: 1e-3,
+                    seed: 1,
+                });
+                let clean = sc.clone();
+                let mut from = t_d;
+                match what {
+                    "gap" => sc.disturbances.push(Disturbance::Hold {
+                        from: t_d,
+                        duration: 0.05,
+                    }),
+                    "garbage" => sc.disturbances.push(Disturbance::Garbage {
+                        from: t_d,
+                        duration: 0.02,
+                        q_amp: std::f64::consts::PI,
+                        qd_amp: 20.0,
+                    }),
+                    "restart" => sc.disturbances.push(Disturbance::Restart { at: t_d }),
+                    _ => {
+                        sc.initial_state = Some((vec![0.0, 1.0], vec![2.0, -2.0]));
+                        from = 0.0;
+                    }
+                }
+                let spec = named.spec(Some(200.0));
+                let mut during = W::new(from, from + 2.0);
+                let mut after = W::new(from + 2.0, from + 6.0);
+                let s = run_with(&sc, &spec, |r| {
+                    during.add(r);
+                    after.add(r);
+                })?;
+                let mut base = W::new(from + 2.0, from + 6.0);
+                run_with(&clean, &spec, |r| base.add(r))?;
+                let _ = writeln!(
+                    out,
+                    "| {} | {} | {what} | {:.1} | {:.2} | {} | {} | {:.4} | {:.3} | {:.2} | {} |",
+                    named.label(),
+                    sched.name(),
+                    during.pct(),
+                    after.pct(),
+                    mm(after.rms()),
+                    mm(base.rms()),
+                    after.delta,
+                    after.eps,
+                    after.thw,
+                    verdict(&s)
+                );
+            }
+        }
+    }
+    let _ = writeln!(out);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rerunning_the_study_keeps_the_marked_sections_and_replaces_the_rest() {
+        let old =
+            format!("# old study\nstale numbers\n{KEPT_MARKER} soak -->\n## 10. soak\nkept\n");
+        let new = keep_marked_sections("# new study\nfresh\n".into(), &old);
+        assert_eq!(
+            new,
+            format!("# new study\nfresh\n{KEPT_MARKER} soak -->\n## 10. soak\nkept\n")
+        );
+        // Without a marker the old file is dropped.
+        assert_eq!(keep_marked_sections("x\n".into(), "old\n"), "x\n");
+    }
 }
