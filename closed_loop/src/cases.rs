@@ -2,7 +2,8 @@
 //! command line, the study and the tests.
 
 use farc_controller::pd::GravityLink;
-use farc_controller::{FarcParams, GravityModel, PdParams, Robustness};
+use farc_controller::trajectory::{JointSinusoid, Sampled};
+use farc_controller::{FarcParams, GravityModel, PdParams, Robustness, TrajectoryConfig};
 use plant_sim::ArmParams;
 use serde::{Deserialize, Serialize};
 
@@ -135,4 +136,32 @@ pub fn pd_gravity_model(arm: &ArmParams) -> GravityModel {
         // R(theta0)^T g.
         gravity: [c * gx + s * gy, -s * gx + c * gy],
     }
+}
+
+/// A joint-space figure-eight (Lissajous 1:2) that sweeps q1 over 1.0 rad and q2 over
+/// 0.8 rad around (-1.0, 1.8) rad: a trajectory the law was not tuned on (study section 12,
+/// `closed_loop/tests/bounded.rs`).
+pub fn figure_eight() -> TrajectoryConfig {
+    TrajectoryConfig::Sinusoid(JointSinusoid {
+        offset: vec![-1.0, 1.8],
+        amplitude: vec![0.5, 0.4],
+        omega: vec![1.0, 2.0],
+        phase: vec![0.0, 0.0],
+    })
+}
+
+/// A spline through waypoints at t = 0, 2, …, 10 s across the workspace, back to the
+/// circle's start (study section 12, `closed_loop/tests/bounded.rs`).
+pub fn waypoints() -> TrajectoryConfig {
+    TrajectoryConfig::Sampled(Sampled {
+        t: (0..6).map(|k| 2.0 * k as f64).collect(),
+        q: vec![
+            vec![-0.96, 1.92],
+            vec![-0.3, 1.2],
+            vec![0.4, 1.6],
+            vec![-0.5, 2.4],
+            vec![-1.4, 1.0],
+            vec![-0.96, 1.92],
+        ],
+    })
 }

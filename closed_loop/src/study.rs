@@ -515,7 +515,6 @@ pub fn report(long_s: f64) -> Result<String> {
 
 /// Section 12: trajectories the parameters were not chosen for.
 fn transfer_section(out: &mut String) -> Result<()> {
-    use farc_controller::trajectory::{JointSinusoid, Sampled};
     let _ = writeln!(
         out,
         "## 12. Other trajectories (same parameters; 10 s, start on the reference, task RMS over [2, 10] s, mm)\n\n\
@@ -526,23 +525,7 @@ fn transfer_section(out: &mut String) -> Result<()> {
          | trajectory — model | FARC (default) | peak τ1 / τ2 (N·m) | FARC (as printed) | PD kp=25000 kd=500 | PD + gravity (paper) | Computed torque (true model) |\n\
          |---|---|---|---|---|---|---|"
     );
-    let eight = TrajectoryConfig::Sinusoid(JointSinusoid {
-        offset: vec![-1.0, 1.8],
-        amplitude: vec![0.5, 0.4],
-        omega: vec![1.0, 2.0],
-        phase: vec![0.0, 0.0],
-    });
-    let waypoints = TrajectoryConfig::Sampled(Sampled {
-        t: (0..6).map(|k| 2.0 * k as f64).collect(),
-        q: vec![
-            vec![-0.96, 1.92],
-            vec![-0.3, 1.2],
-            vec![0.4, 1.6],
-            vec![-0.5, 2.4],
-            vec![-1.4, 1.0],
-            vec![-0.96, 1.92],
-        ],
-    });
+    let (eight, waypoints) = (crate::cases::figure_eight(), crate::cases::waypoints());
     for (name, tr) in [("figure-eight", eight), ("waypoints", waypoints)] {
         for sched in [Schedule::Ground, Schedule::Space] {
             let mut sc = Scenario::paper(sched);

@@ -330,25 +330,10 @@ fn clipped_variant_stays_at_the_torque_limit_after_a_moving_start() {
 /// set and tracks (< 3 mm RMS ground, < 0.3 mm orbit, over [2, 10] s).
 #[test]
 fn default_farc_stays_bounded_and_tracks_other_trajectories() {
-    use farc_controller::TrajectoryConfig;
-    use farc_controller::trajectory::{JointSinusoid, Sampled};
-    let eight = TrajectoryConfig::Sinusoid(JointSinusoid {
-        offset: vec![-1.0, 1.8],
-        amplitude: vec![0.5, 0.4],
-        omega: vec![1.0, 2.0],
-        phase: vec![0.0, 0.0],
-    });
-    let waypoints = TrajectoryConfig::Sampled(Sampled {
-        t: (0..6).map(|k| 2.0 * k as f64).collect(),
-        q: vec![
-            vec![-0.96, 1.92],
-            vec![-0.3, 1.2],
-            vec![0.4, 1.6],
-            vec![-0.5, 2.4],
-            vec![-1.4, 1.0],
-            vec![-0.96, 1.92],
-        ],
-    });
+    let (eight, waypoints) = (
+        closed_loop::cases::figure_eight(),
+        closed_loop::cases::waypoints(),
+    );
     for (name, tr) in [("figure-eight", eight), ("waypoints", waypoints)] {
         for (schedule, bound) in [(Schedule::Ground, 3e-3), (Schedule::Space, 0.3e-3)] {
             for seed in [1, 2] {
