@@ -165,3 +165,62 @@ pub fn waypoints() -> TrajectoryConfig {
         ],
     })
 }
+
+/// The disturbances the live loop meets, as the recovery study and tests inject them
+/// (study section 8, `closed_loop/tests/bounded.rs`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DisturbanceCase {
+    /// 50 ms with no new state (the controller keeps its last sample).
+    Gap,
+    /// 20 ms of wildly wrong but finite states (q anywhere in ±π, q̇ in ±20 rad/s).
+    Garbage,
+    /// The controller restarts (fresh estimates, trajectory from its start).
+    Restart,
+    /// The run starts far off the circle with the arm moving fast.
+    MovingStart,
+}
+
+impl DisturbanceCase {
+    /// Every case, in the order the study reports them.
+    pub const ALL: [DisturbanceCase; 4] = [
+        DisturbanceCase::Gap,
+        DisturbanceCase::Garbage,
+        DisturbanceCase::Restart,
+        DisturbanceCase::MovingStart,
+    ];
+
+    /// The name in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            DisturbanceCase::Gap => "gap",
+            DisturbanceCase::Garbage => "garbage",
+            DisturbanceCase::Restart => "restart",
+            DisturbanceCase::MovingStart => "moving start",
+        }
+    }
+
+    /// Adds this disturbance to `sc` at `t_d` [s]; returns when it starts (0 for a moving
+    /// start, which is the initial state).
+    pub fn apply(self, sc: &mut crate::runner::Scenario, t_d: f64) -> f64 {
+        use crate::runner::Disturbance;
+        match self {
+            DisturbanceCase::Gap => sc.disturbances.push(Disturbance::Hold {
+                from: t_d,
+                duration: 0.05,
+            }),
+            DisturbanceCase::Garbage => sc.disturbances.push(Disturbance::Garbage {
+                from: t_d,
+                duration: 0.02,
+                q_amp: std::f64::consts::PI,
+                qd_amp: 20.0,
+            }),
+            DisturbanceCase::Restart => sc.disturbances.push(Disturbance::Restart { at: t_d }),
+            DisturbanceCase::MovingStart => {
+                // Far off the circle (it starts at q = [-0.96, 1.92]) and moving fast.
+                sc.initial_state = Some((vec![0.0, 1.0], vec![2.0, -2.0]));
+                return 0.0;
+            }
+        }
+        t_d
+    }
+}

@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use anyhow::Result;
 use farc_controller::{FarcParams, TrajectoryConfig};
 
-use crate::cases::Named;
+use crate::cases::{DisturbanceCase, Named};
 use crate::metrics::{Metrics, MetricsAcc};
 use crate::runner::{ControllerSpec, Noise, RunSummary, Scenario, Schedule, run_with};
 
@@ -731,7 +731,7 @@ fn gravity_section(out: &mut String) -> Result<()> {
 
 /// Section 8: the disturbances of the live loop, injected offline.
 fn recovery_section(out: &mut String) -> Result<()> {
-    use crate::runner::{Disturbance, Row, run_with};
+    use crate::runner::{Row, run_with};
     let _ = writeln!(
         out,
         "## 8. Recovery from what the live loop meets\n\n\
@@ -790,7 +790,7 @@ fn recovery_section(out: &mut String) -> Result<()> {
     let t_d = 21.3;
     for named in [Named::Farc, Named::FarcClipped] {
         for sched in [Schedule::Ground, Schedule::Space] {
-            for what in ["gap", "garbage", "restart", "moving start"] {
+            for what in DisturbanceCase::ALL {
                 let mut sc = Scenario::paper(sched);
                 sc.duration = t_d + 6.0;
                 sc.noise = Some(Noise {
@@ -799,24 +799,7 @@ fn recovery_section(out: &mut String) -> Result<()> {
                     seed: 1,
                 });
                 let clean = sc.clone();
-                let mut from = t_d;
-                match what {
-                    "gap" => sc.disturbances.push(Disturbance::Hold {
-                        from: t_d,
-                        duration: 0.05,
-                    }),
-                    "garbage" => sc.disturbances.push(Disturbance::Garbage {
-                        from: t_d,
-                        duration: 0.02,
-                        q_amp: std::f64::consts::PI,
-                        qd_amp: 20.0,
-                    }),
-                    "restart" => sc.disturbances.push(Disturbance::Restart { at: t_d }),
-                    _ => {
-                        sc.initial_state = Some((vec![0.0, 1.0], vec![2.0, -2.0]));
-                        from = 0.0;
-                    }
-                }
+                let from = what.apply(&mut sc, t_d);
                 let spec = named.spec(Some(200.0));
                 let mut during = W::new(from, from + 2.0);
                 let mut after = W::new(from + 2.0, from + 6.0);
@@ -828,9 +811,10 @@ fn recovery_section(out: &mut String) -> Result<()> {
                 run_with(&clean, &spec, |r| base.add(r))?;
                 let _ = writeln!(
                     out,
-                    "| {} | {} | {what} | {:.1} | {:.2} | {} | {} | {:.4} | {:.3} | {:.2} | {} |",
+                    "| {} | {} | {} | {:.1} | {:.2} | {} | {} | {:.4} | {:.3} | {:.2} | {} |",
                     named.label(),
                     sched.name(),
+                    what.name(),
                     during.pct(),
                     after.pct(),
                     mm(after.rms()),

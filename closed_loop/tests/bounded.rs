@@ -20,8 +20,8 @@
 
 use std::thread;
 
-use closed_loop::cases::Named;
-use closed_loop::runner::{Disturbance, Noise, Row, RunSummary, Scenario, Schedule, run_with};
+use closed_loop::cases::{DisturbanceCase, Named};
+use closed_loop::runner::{Noise, Row, RunSummary, Scenario, Schedule, run_with};
 use farc_controller::{AdaptiveNorms, FarcParams};
 
 const LIMIT: f64 = 200.0;
@@ -228,33 +228,14 @@ fn clipped_variant_ratchets_under_the_same_noise() {
 
 /// One disturbance case: the run with it and the same run without, compared over the
 /// window [t_d + 2, t_d + 6] s.
-fn recovery(schedule: Schedule, seed: u64, what: &str) {
+fn recovery(schedule: Schedule, seed: u64, what: DisturbanceCase) {
     let t_d = 21.3; // not a multiple of the circle's 4 s period
     let mut sc = Scenario::paper(schedule);
     sc.duration = t_d + 6.0;
     sc.noise = noise(seed, 1.0);
     let undisturbed = sc.clone();
-    let mut from = t_d;
-    match what {
-        "gap" => sc.disturbances.push(Disturbance::Hold {
-            from: t_d,
-            duration: 0.05,
-        }),
-        "garbage" => sc.disturbances.push(Disturbance::Garbage {
-            from: t_d,
-            duration: 0.02,
-            q_amp: std::f64::consts::PI,
-            qd_amp: 20.0,
-        }),
-        "restart" => sc.disturbances.push(Disturbance::Restart { at: t_d }),
-        "moving start" => {
-            // Far off the circle (start q = [-0.96, 1.92]) and moving fast.
-            sc.initial_state = Some((vec![0.0, 1.0], vec![2.0, -2.0]));
-            from = 0.0;
-        }
-        _ => unreachable!(),
-    }
-    let label = format!("{what}, {} seed {seed}", schedule.name());
+    let from = what.apply(&mut sc, t_d);
+    let label = format!("{}, {} seed {seed}", what.name(), schedule.name());
     let after = (from + 2.0, from + 6.0);
     let (s, w) = run_windows(&sc, Named::Farc, &[after, (from, from + 2.0)]);
     let (s0, w0) = run_windows(&undisturbed, Named::Farc, &[after]);
@@ -292,7 +273,7 @@ fn recovery(schedule: Schedule, seed: u64, what: &str) {
 #[test]
 fn default_farc_recovers_within_two_seconds_from_live_loop_disturbances() {
     let mut handles = Vec::new();
-    for what in ["gap", "garbage", "restart", "moving start"] {
+    for what in DisturbanceCase::ALL {
         handles.push(thread::spawn(move || {
             for schedule in [Schedule::Ground, Schedule::Space] {
                 for seed in [1, 2] {
