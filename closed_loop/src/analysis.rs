@@ -615,6 +615,8 @@ pub fn analyse(path: &Path, opts: &Options) -> Result<Report, AnalysisError> {
             s: 0.0,
             adaptive_max: farc("farc_adaptive_max"),
             adaptive: Default::default(),
+            qdd_err2: f64::NAN,
+            qdd_true2: f64::NAN,
         });
     }
     if rows.is_empty() {

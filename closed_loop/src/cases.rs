@@ -20,6 +20,10 @@ pub enum Named {
     /// The default variant before issue 14: eps = 0.1 and clips (delta >= 1e-3,
     /// eps_hat <= 10, |theta_i| <= 1e3), anti-windup on theta only. For comparison.
     FarcClipped,
+    /// The learning variant: composite adaptation (prediction error and tracking error),
+    /// W_hat kept symmetric positive definite, a partition of the whole joint range, and
+    /// beta Lambda = 2000 N m/rad (docs/paper-notes.md, "The learning variant").
+    FarcLearning,
     /// The paper's PD: kp = 250, kd = 25, ground gravity term.
     Pd,
     /// A plain PD with FARC's effective gains kp = beta Lambda = 25000, kd = beta = 500.
@@ -30,10 +34,11 @@ pub enum Named {
 }
 
 impl Named {
-    pub const ALL: [Named; 6] = [
+    pub const ALL: [Named; 7] = [
         Named::Farc,
         Named::FarcPrinted,
         Named::FarcClipped,
+        Named::FarcLearning,
         Named::Pd,
         Named::PdEffective,
         Named::ComputedTorque,
@@ -44,6 +49,7 @@ impl Named {
             Named::Farc => "FARC (default)",
             Named::FarcPrinted => "FARC (as printed)",
             Named::FarcClipped => "FARC (clipped, before #14)",
+            Named::FarcLearning => "FARC (learning)",
             Named::Pd => "PD + gravity (paper)",
             Named::PdEffective => "PD kp=25000 kd=500",
             Named::ComputedTorque => "Computed torque (true model)",
@@ -55,6 +61,7 @@ impl Named {
             Named::Farc => "farc",
             Named::FarcPrinted => "farc_printed",
             Named::FarcClipped => "farc_clipped",
+            Named::FarcLearning => "farc_learning",
             Named::Pd => "pd",
             Named::PdEffective => "pd_effective",
             Named::ComputedTorque => "computed_torque",
@@ -65,9 +72,10 @@ impl Named {
     pub fn spec(self, torque_limit: Option<f64>) -> ControllerSpec {
         let lim = torque_limit.unwrap_or(f64::INFINITY);
         match self {
-            Named::Farc | Named::FarcPrinted | Named::FarcClipped => {
+            Named::Farc | Named::FarcPrinted | Named::FarcClipped | Named::FarcLearning => {
                 let mut p = match self {
                     Named::Farc => FarcParams::paper(2),
+                    Named::FarcLearning => FarcParams::learning(2),
                     Named::FarcClipped => FarcParams {
                         robustness: Robustness::clipped(),
                         ..FarcParams::paper(2)

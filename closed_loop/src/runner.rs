@@ -230,6 +230,12 @@ pub struct Row {
     pub adaptive_max: f64,
     /// FARC: the sizes of its adaptive state after this period's update. PD: zeros.
     pub adaptive: AdaptiveNorms,
+    /// With `Scenario::analyze_approximation` (FARC): the law's acceleration prediction
+    /// against the plant's truth for the torque applied this period,
+    /// `|U_hat(x) + W_hat(x) tau - qdd|^2` and `|qdd|^2` with `qdd = U + W tau` of Eq. (8)
+    /// at the true state [(rad/s^2)^2]. NaN otherwise.
+    pub qdd_err2: f64,
+    pub qdd_true2: f64,
 }
 
 impl Row {
@@ -384,6 +390,8 @@ pub fn run_with(
         s: 0.0,
         adaptive_max: 0.0,
         adaptive: AdaptiveNorms::default(),
+        qdd_err2: f64::NAN,
+        qdd_true2: f64::NAN,
     };
     let mut summary = RunSummary {
         n,
@@ -526,6 +534,18 @@ pub fn run_with(
             if scenario.analyze_approximation {
                 plant.true_u_w(&mut u_true, &mut w_true)?;
                 approx.add(&u_true, terms.u_hat.as_slice(), &w_true, &terms.w_hat);
+                let (mut err2, mut true2) = (0.0, 0.0);
+                for i in 0..n {
+                    let (mut qdd, mut qdd_hat) = (u_true[i], terms.u_hat[i]);
+                    for j in 0..n {
+                        qdd += w_true[(i, j)] * row.tau[j];
+                        qdd_hat += terms.w_hat[(i, j)] * row.tau[j];
+                    }
+                    err2 += (qdd_hat - qdd).powi(2);
+                    true2 += qdd * qdd;
+                }
+                row.qdd_err2 = err2;
+                row.qdd_true2 = true2;
             }
         }
         for (p, v) in summary.tau_peak.iter_mut().zip(&row.tau) {

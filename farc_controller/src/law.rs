@@ -26,8 +26,9 @@
 use nalgebra::{DMatrix, DVector, linalg::Cholesky};
 use serde::{Deserialize, Serialize};
 
+use crate::composite::{CompositeParams, CompositeState, SpdBounds};
 use crate::error::{ConfigError, StepError, check_input};
-use crate::fuzzy::{FuzzyBasis, FuzzyConfig};
+use crate::fuzzy::{FuzzyBasis, FuzzyConfig, GaussianSet};
 use crate::trajectory::RefSample;
 
 /// Modifications of the printed law. [`Robustness::as_printed`] turns all of them off;
@@ -197,6 +198,53 @@ pub const BOUNDED_THETA_W_BOX: f64 = 10.0;
 /// Default dead zone on `||r||` [rad/s] (Eq. B7).
 pub const BOUNDED_DEAD_ZONE: f64 = 0.02;
 
+// Parameters of the learning variant (`FarcParams::learning`), chosen and measured in
+// `docs/paper-notes.md` ("The learning variant") and `docs/results.md`.
+/// Centres of the sets on each joint angle [rad]: the whole turn, one per radian.
+pub const LEARNING_Q_CENTRES: [f64; 7] = [-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0];
+/// Width of the sets on each joint angle [rad].
+pub const LEARNING_Q_WIDTH: f64 = 0.6;
+/// Centres of the sets on each joint rate [rad/s].
+pub const LEARNING_QD_CENTRES: [f64; 3] = [-1.0, 0.0, 1.0];
+/// Width of the sets on each joint rate [rad/s].
+pub const LEARNING_QD_WIDTH: f64 = 0.7;
+/// `alpha` [1/s].
+pub const LEARNING_ALPHA: f64 = 1.0;
+/// `beta` [N m s/rad].
+pub const LEARNING_BETA: f64 = 80.0;
+/// `Lambda` [1/s].
+pub const LEARNING_LAMBDA: f64 = 25.0;
+/// Tracking-error adaptation rates `lambda_u = lambda_w` (Eqs. 29–30).
+pub const LEARNING_LAMBDA_TRACKING: f64 = 0.5;
+/// `epsilon` of Eqs. (26), (28): far below `w_min^2`, so `tau_c ~ W_hat^-1 (...)`.
+pub const LEARNING_EPSILON: f64 = 1e-6;
+/// Initial inverse inertia of every rule [rad/(N m s^2)] (Eq. L7): 1 / (2 kg m^2).
+pub const LEARNING_W_INIT: f64 = 0.5;
+/// Eigenvalue bounds of `W_hat` (Eq. L6): inertias between 0.05 and 50 kg m^2.
+pub const LEARNING_W_MIN: f64 = 0.02;
+pub const LEARNING_W_MAX: f64 = 20.0;
+/// Filter bandwidth `a` of Eq. (L1) [rad/s].
+pub const LEARNING_FILTER_BANDWIDTH: f64 = 20.0;
+/// Normalized composite gain `gamma` of Eq. (L4) [1/s].
+pub const LEARNING_COMPOSITE_GAIN: f64 = 100.0;
+/// Torque scale `tau_s` of Eq. (L4) [N m].
+pub const LEARNING_TORQUE_SCALE: f64 = 50.0;
+/// Clip of the prediction error in Eq. (L3) [rad/s^2].
+pub const LEARNING_ERROR_CLIP: f64 = 50.0;
+
+/// Whether the law integrates its adaptive laws.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Adaptation {
+    /// Every adaptive state is integrated (the law as designed).
+    #[default]
+    Running,
+    /// Every adaptive state is held where it is (`theta`, the robust gains, `delta`); the
+    /// torque uses the held model and the prediction filters keep running. For checking
+    /// what the learned model carries, or holding a model learned on the ground.
+    Frozen,
+}
+
 impl Default for Robustness {
     fn default() -> Self {
         Self::bounded()
@@ -238,6 +286,18 @@ pub struct FarcParams {
     pub torque_limit: Vec<f64>,
     /// Departures from the printed law.
     pub robustness: Robustness,
+    /// Initial diagonal of every rule's `W_k` [rad/(N m s^2)], >= 0 (Eq. L7); the leakage
+    /// of `theta_w` pulls towards it. 0 = Table 2 (`W_hat(0) = 0`).
+    #[serde(default)]
+    pub w_init: f64,
+    /// Keep every rule's `W_k` symmetric with eigenvalues in these bounds (Eq. L6), so
+    /// `W_hat(x)` is always invertible. `None` = Table 2 (no such constraint).
+    #[serde(default)]
+    pub w_spd: Option<SpdBounds>,
+    /// Composite adaptation: the filtered prediction error also drives `theta` (Eqs.
+    /// L1–L4). `None` = the printed adaptation, driven by `r` only.
+    #[serde(default)]
+    pub composite: Option<CompositeParams>,
 }
 
 impl FarcParams {
@@ -266,6 +326,71 @@ impl FarcParams {
             fuzzy_w: FuzzyConfig::paper(n),
             torque_limit: vec![f64::INFINITY; n],
             robustness: Robustness::default(),
+            w_init: 0.0,
+            w_spd: None,
+            composite: None,
+        }
+    }
+
+    /// The learning variant `farc-learning` (issue 14 B; `docs/paper-notes.md`, "The
+    /// learning variant"): composite adaptation (Eqs. L1–L4) on a partition of the whole
+    /// joint range, `W_hat` on `q` only and kept symmetric positive definite (L6), started
+    /// at a nominal inverse inertia (L7), and feedback gains 10x below Table 2's effective
+    /// stiffness: `beta Lambda = 2000` N m/rad.
+    pub fn learning(n: usize) -> Self {
+        let q_sets = LEARNING_Q_CENTRES;
+        let qd_sets = LEARNING_QD_CENTRES;
+        let mut sets = vec![
+            q_sets
+                .map(|c| GaussianSet {
+                    centre: c,
+                    width: LEARNING_Q_WIDTH
+                })
+                .to_vec();
+            n
+        ];
+        sets.extend(vec![
+            qd_sets
+                .map(|c| GaussianSet {
+                    centre: c,
+                    width: LEARNING_QD_WIDTH
+                })
+                .to_vec();
+            n
+        ]);
+        let fuzzy_u = FuzzyConfig {
+            inputs: (0..2 * n).collect(),
+            sets,
+        };
+        let fuzzy_w = FuzzyConfig::uniform((0..n).collect(), &q_sets, LEARNING_Q_WIDTH);
+        FarcParams {
+            alpha: vec![LEARNING_ALPHA; n],
+            beta: LEARNING_BETA,
+            lambda: vec![LEARNING_LAMBDA; n],
+            lambda_u: LEARNING_LAMBDA_TRACKING,
+            lambda_w: LEARNING_LAMBDA_TRACKING,
+            epsilon: LEARNING_EPSILON,
+            fuzzy_u,
+            fuzzy_w,
+            robustness: Robustness {
+                // Bounded by the box on theta_u and the eigenvalue bounds of W_hat (L6);
+                // a leakage would bias the weakly excited directions (docs/paper-notes.md).
+                theta_leakage: 0.0,
+                theta_w_box: f64::INFINITY,
+                ..Robustness::bounded()
+            },
+            w_init: LEARNING_W_INIT,
+            w_spd: Some(SpdBounds {
+                w_min: LEARNING_W_MIN,
+                w_max: LEARNING_W_MAX,
+            }),
+            composite: Some(CompositeParams {
+                filter_bandwidth: LEARNING_FILTER_BANDWIDTH,
+                gain: LEARNING_COMPOSITE_GAIN,
+                torque_scale: LEARNING_TORQUE_SCALE,
+                error_clip: LEARNING_ERROR_CLIP,
+            }),
+            ..Self::table2(n)
         }
     }
 
@@ -341,6 +466,22 @@ impl FarcParams {
         pos("delta0", self.delta0)?;
         self.fuzzy_u.validate(2 * n)?;
         self.fuzzy_w.validate(2 * n)?;
+        nonneg("w_init", self.w_init)?;
+        if let Some(b) = &self.w_spd {
+            b.validate(n)?;
+            if !(self.w_init >= b.w_min && self.w_init <= b.w_max) {
+                return Err(ConfigError::invalid(
+                    "w_init",
+                    format!(
+                        "must be inside the W_hat bounds [{}, {}], got {}",
+                        b.w_min, b.w_max, self.w_init
+                    ),
+                ));
+            }
+        }
+        if let Some(c) = &self.composite {
+            c.validate()?;
+        }
         self.robustness.validate(self.delta0)
     }
 }
@@ -486,6 +627,9 @@ pub struct FarcLaw {
     shared_basis: bool,
     state: AdaptiveState,
     terms: FarcTerms,
+    /// Filters of the composite adaptation (Eqs. L1–L4), if it is on.
+    composite: Option<CompositeState>,
+    adaptation: Adaptation,
     x: Vec<f64>,
     qdd_r: DVector<f64>,
     v: DVector<f64>,
@@ -528,6 +672,11 @@ impl FarcLaw {
                 eps_tau_hat: 0.0,
                 saturated: false,
             },
+            composite: params
+                .composite
+                .as_ref()
+                .map(|_| CompositeState::new(n, mu, mw)),
+            adaptation: Adaptation::Running,
             x: vec![0.0; 2 * n],
             qdd_r: zv(),
             v: zv(),
@@ -539,11 +688,24 @@ impl FarcLaw {
         Ok(law)
     }
 
-    /// Back to the initial adaptive state of Table 2 (all estimates 0, `delta = delta0`).
+    /// Back to the initial adaptive state: Table 2's (all estimates 0, `delta = delta0`),
+    /// except each rule's `W_k = w_init I` (Eq. L7; 0 in Table 2). The composite filters
+    /// forget their past.
     pub fn reset(&mut self) {
+        let n = self.params.n();
         let s = &mut self.state;
         s.theta_u.fill(0.0);
         s.theta_w.fill(0.0);
+        if self.params.w_init != 0.0 {
+            for col in s.theta_w.as_mut_slice().chunks_exact_mut(n * n) {
+                for i in 0..n {
+                    col[i * n + i] = self.params.w_init;
+                }
+            }
+        }
+        if let Some(c) = &mut self.composite {
+            c.reset();
+        }
         s.eps_u.fill(0.0);
         s.eps_w.fill(0.0);
         s.eps_tau = 0.0;
@@ -565,6 +727,21 @@ impl FarcLaw {
     /// The terms of the last successful step.
     pub fn terms(&self) -> &FarcTerms {
         &self.terms
+    }
+
+    /// The composite filters (filtered measured and predicted accelerations, Eqs. L1–L3)
+    /// as of the last step, if the composite adaptation is on.
+    pub fn composite(&self) -> Option<&CompositeState> {
+        self.composite.as_ref()
+    }
+
+    pub fn adaptation(&self) -> Adaptation {
+        self.adaptation
+    }
+
+    /// Run or hold every adaptive law (see [`Adaptation`]). The state is kept either way.
+    pub fn set_adaptation(&mut self, adaptation: Adaptation) {
+        self.adaptation = adaptation;
     }
 
     /// Set the torque limit at run time (validated like the parameter).
@@ -597,6 +774,18 @@ impl FarcLaw {
             return Err(ConfigError::invalid(
                 "delta0",
                 "delta(0) only matters at start-up",
+            ));
+        }
+        if params.w_init != self.params.w_init {
+            return Err(ConfigError::invalid(
+                "w_init",
+                "the initial W_hat only matters at start-up",
+            ));
+        }
+        if params.composite.is_some() != self.params.composite.is_some() {
+            return Err(ConfigError::invalid(
+                "composite",
+                "the composite adaptation cannot be switched on or off at run time",
             ));
         }
         self.params = params;
@@ -744,6 +933,20 @@ impl FarcLaw {
         // `Robustness` (Eqs. B3-B8 of docs/paper-notes.md).
         let rb = &p.robustness;
         let st = &mut self.state;
+        // Composite adaptation, Eqs. (L1)-(L4): the prediction error of the model as it
+        // was over the last period, then its normalized-gradient step.
+        if let (Some(c), Some(cp)) = (&mut self.composite, &p.composite) {
+            c.measure(cp, qd, dt, &st.theta_u, &st.theta_w);
+            if self.adaptation == Adaptation::Running {
+                c.update(cp, dt, &mut st.theta_u, &mut st.theta_w);
+            }
+        }
+        if self.adaptation == Adaptation::Frozen {
+            if let (Some(c), Some(cp)) = (&mut self.composite, &p.composite) {
+                c.advance_regressors(cp, dt, xi_u, xi_w, t.tau.as_slice());
+            }
+            return Ok(&self.terms);
+        }
         let delta_rate = -p.lambda0 * s / denom;
         // Conditional integration (B8): while saturated the applied torque is not the law's.
         let adapt_theta = !(rb.freeze_when_saturated && t.saturated);
@@ -795,6 +998,22 @@ impl FarcLaw {
                     update_row(&mut st.theta_w, i * n + j, xi_w, gw(i, j), decay, bounds_w);
                 }
             }
+            // The leakage of theta_w pulls towards its prior w_init I (Eq. L7), not 0.
+            if p.w_init != 0.0 && decay != 1.0 {
+                let pull = (1.0 - decay) * p.w_init;
+                for col in st.theta_w.as_mut_slice().chunks_exact_mut(n * n) {
+                    for i in 0..n {
+                        col[i * n + i] += pull;
+                    }
+                }
+            }
+        }
+        // W_hat symmetric positive definite, Eq. (L6).
+        if let Some(b) = &p.w_spd {
+            b.project(&mut st.theta_w, n);
+        }
+        if let (Some(c), Some(cp)) = (&mut self.composite, &p.composite) {
+            c.advance_regressors(cp, dt, xi_u, xi_w, t.tau.as_slice());
         }
         // Robust gains, Eqs. (31)-(33) with leakage (B5), projected onto [0, eps_hat_max].
         // `on` is exactly 0 or 1 and `keep` exactly 1 without leakage: the printed law's
@@ -1075,6 +1294,97 @@ mod tests {
             assert_eq!(nb.eps_hat_max > 0.0, grows, "scale {scale}: {nb:?}");
             assert_eq!(nb.delta < 1.0, grows, "scale {scale}: {nb:?}");
         }
+    }
+
+    /// The 2 x 2 matrix of rule `k` of `theta_w`.
+    fn rule_w(st: &AdaptiveState, k: usize) -> nalgebra::Matrix2<f64> {
+        let c = st.theta_w.column(k);
+        nalgebra::Matrix2::new(c[0], c[1], c[2], c[3])
+    }
+
+    #[test]
+    fn learning_variant_starts_every_rule_at_w_init_and_u_hat_at_zero() {
+        let law = FarcLaw::new(FarcParams::learning(2)).unwrap();
+        let st = law.state();
+        assert!(st.theta_u.iter().all(|v| *v == 0.0));
+        for k in 0..st.theta_w.ncols() {
+            assert_eq!(
+                rule_w(st, k),
+                nalgebra::Matrix2::identity() * LEARNING_W_INIT
+            );
+        }
+    }
+
+    #[test]
+    fn learning_variant_keeps_every_rule_of_w_hat_symmetric_inside_its_eigenvalue_bounds() {
+        // Eq. (L6) whatever the error and the torque: 3 rad off the reference, saturated.
+        let (q, qd, r) = far(3.0);
+        let mut p = FarcParams::learning(2);
+        p.torque_limit = vec![50.0; 2];
+        let mut law = FarcLaw::new(p).unwrap();
+        let mut moved = 0.0f64;
+        for k in 0..3000 {
+            // Alternate the sign of the error so that both ends of the bounds are pushed.
+            let qk = if k % 700 < 350 {
+                q
+            } else {
+                [r.q[0] + 3.0, r.q[1] - 3.0]
+            };
+            law.step(&qk, &qd, &r, 1e-3).unwrap();
+        }
+        let st = law.state();
+        for k in 0..st.theta_w.ncols() {
+            let w = rule_w(st, k);
+            assert_eq!(w[(0, 1)], w[(1, 0)], "rule {k}");
+            let e = w.symmetric_eigen().eigenvalues;
+            assert!(
+                e.min() >= LEARNING_W_MIN - 1e-12 && e.max() <= LEARNING_W_MAX + 1e-12,
+                "rule {k}: {e}"
+            );
+            moved = moved.max(
+                (w - nalgebra::Matrix2::identity() * LEARNING_W_INIT)
+                    .abs()
+                    .max(),
+            );
+        }
+        assert!(moved > 0.01, "the adaptation moved W_hat ({moved})");
+        // And so W_hat(x) itself, at the last state.
+        let e = law.terms().w_hat.clone().symmetric_eigen().eigenvalues;
+        assert!(e.min() >= LEARNING_W_MIN - 1e-12, "{e}");
+    }
+
+    #[test]
+    fn frozen_adaptation_holds_every_estimate_and_running_moves_them_again() {
+        let (q, qd, r) = far(0.3);
+        let mut law = FarcLaw::new(FarcParams::learning(2)).unwrap();
+        for _ in 0..100 {
+            law.step(&q, &qd, &r, 1e-3).unwrap();
+        }
+        law.set_adaptation(Adaptation::Frozen);
+        let held = law.state().clone();
+        for _ in 0..100 {
+            law.step(&q, &qd, &r, 1e-3).unwrap();
+        }
+        assert_eq!(law.state(), &held);
+        assert!(law.composite().unwrap().y.iter().all(|v| v.is_finite()));
+        law.set_adaptation(Adaptation::Running);
+        law.step(&q, &qd, &r, 1e-3).unwrap();
+        assert_ne!(law.state(), &held);
+    }
+
+    #[test]
+    fn validation_rejects_a_w_init_outside_the_w_hat_bounds() {
+        let mut p = FarcParams::learning(2);
+        p.w_init = 100.0;
+        assert_eq!(p.validate().unwrap_err().name, "w_init");
+        let mut p = FarcParams::learning(2);
+        p.composite.as_mut().unwrap().filter_bandwidth = 0.0;
+        assert_eq!(p.validate().unwrap_err().name, "composite.filter_bandwidth");
+        assert!(
+            FarcLaw::new(FarcParams::learning(4)).is_err(),
+            "L6 is for <= 3 joints"
+        );
+        assert!(FarcLaw::new(FarcParams::learning(3)).is_ok());
     }
 
     #[test]

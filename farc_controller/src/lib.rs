@@ -11,15 +11,19 @@
 // Index loops mirror the papers' index notation (r_i, tau_cj, theta_w_ij).
 #![allow(clippy::needless_range_loop)]
 
+pub mod composite;
 pub mod error;
 pub mod fuzzy;
 pub mod law;
 pub mod pd;
 pub mod trajectory;
 
+pub use composite::{CompositeParams, SpdBounds};
 pub use error::{ConfigError, StepError};
 pub use fuzzy::{FuzzyBasis, FuzzyConfig, GaussianSet};
-pub use law::{AdaptiveNorms, AdaptiveState, FarcLaw, FarcParams, FarcTerms, Robustness};
+pub use law::{
+    Adaptation, AdaptiveNorms, AdaptiveState, FarcLaw, FarcParams, FarcTerms, Robustness,
+};
 pub use pd::{GravityModel, PdController, PdParams};
 pub use trajectory::{Circle, Elbow, RefSample, Trajectory, TrajectoryConfig};
 

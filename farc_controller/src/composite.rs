@@ -1,0 +1,479 @@
+//! Composite adaptation and the inverse-inertia projection of the learning variant
+//! `farc-learning` (issue 14 B; `docs/paper-notes.md`, "The learning variant", Eqs. L1–L9).
+//!
+//! The plant is `qdd = U(x) + W(x) tau` (paper Eq. 8, `W = M^-1`). The printed adaptation
+//! (Eqs. 29–30) is driven by the tracking error `r` only, so nothing asks
+//! `U_hat + W_hat tau` to predict `qdd`. Composite adaptation (Slotine & Li 1989) adds the
+//! prediction error, formed from filtered signals so that `qd` is never differentiated.
+//! With the first-order low-pass `H(s) = a / (s + a)` on both sides:
+//!
+//! - (L1) measured: `y = H[qdd] = a (qd - qd_f)`, with `qd_f = H[qd]`;
+//! - (L2) predicted: `y_hat_i = phi_u^T theta_u_i + sum_j phi_wj^T theta_w_ij`, with
+//!   `phi_u = H[xi_u(x)]` and `phi_wj = H[xi_w(x) tau_j]` (the torque as applied, after
+//!   the limit: it is what the arm responded to);
+//! - (L3) prediction error `eps_i = y_hat_i - y_i`, clipped to `[-eps_max, eps_max]` (a
+//!   Huber gradient: one wild sample moves the model by a bounded step);
+//! - (L4) normalized gradient, with `N = 1 + |phi_u|^2 + sum_j |phi_wj|^2 / tau_s^2`:
+//!   `theta_u_i -= gamma dt phi_u eps_i / N`,
+//!   `theta_w_ij -= (gamma / tau_s^2) dt phi_wj eps_i / N`. `tau_s` [N m] scales the
+//!   torque regressors to the size of `xi` (a diagonal preconditioner); the step on the
+//!   excited directions is at most `gamma dt < 1`.
+//!
+//! Discretization: the exact zero-order-hold equivalent of `H` over one period,
+//! `z <- c z + (1 - c) u`, `c = exp(-a dt)`, for `qd_f` and every regressor alike, with
+//! the input held over `[t_k, t_k+1)`: `tau_k` (held by the plant) times `xi(x_k)` for the
+//! regressors, the mean of `qd_k` and `qd_k+1` for `qd_f` (a rate is not held; the mean is
+//! exact for a ramp to `O((a dt)^2)`).
+//!
+//! (L6) Projection of `W_hat`: each rule's consequent `W_k` (the `n x n` matrix of column
+//! `k` of `theta_w`) is kept symmetric with eigenvalues in `[w_min, w_max]` (projection in
+//! the Frobenius norm: symmetrize, clip the eigenvalues). The true `W = M^-1` is symmetric
+//! positive definite, so the set contains it and the projection only lowers the Lyapunov
+//! function; and because `xi` are convex weights, `W_hat(x) = sum_k xi_k W_k` is in the
+//! same set for every `x`: it is always invertible, `||W_hat^-1|| <= 1 / w_min`.
+//!
+//! Nothing here allocates after construction.
+
+use nalgebra::{DMatrix, Matrix2, Matrix3};
+use serde::{Deserialize, Serialize};
+
+use crate::error::ConfigError;
+
+/// Parameters of the composite (prediction-error) adaptation, Eqs. (L1)–(L4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CompositeParams {
+    /// Bandwidth `a` of the filter `H(s) = a / (s + a)` [rad/s], > 0. Above the
+    /// trajectory's frequencies, below the sensor noise.
+    pub filter_bandwidth: f64,
+    /// Normalized adaptation gain `gamma` [1/s], >= 0 (0: the prediction error is computed
+    /// but drives nothing). `gamma dt` must be < 1.
+    pub gain: f64,
+    /// Torque scale `tau_s` [N m], > 0: the torque regressors are divided by it.
+    pub torque_scale: f64,
+    /// Clip of the prediction error used in the update [rad/s^2], > 0 (`inf` = none).
+    pub error_clip: f64,
+}
+
+impl CompositeParams {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let pos = |name: &str, v: f64, inf_ok: bool| {
+            if v > 0.0 && (v.is_finite() || inf_ok) {
+                Ok(())
+            } else {
+                Err(ConfigError::invalid(
+                    format!("composite.{name}"),
+                    format!("must be > 0, got {v}"),
+                ))
+            }
+        };
+        pos("filter_bandwidth", self.filter_bandwidth, false)?;
+        pos("torque_scale", self.torque_scale, false)?;
+        pos("error_clip", self.error_clip, true)?;
+        if !(self.gain.is_finite() && self.gain >= 0.0) {
+            return Err(ConfigError::invalid(
+                "composite.gain",
+                format!("must be finite and >= 0, got {}", self.gain),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Bounds of the eigenvalues of every rule's `W_k` (and so of `W_hat(x)`), Eq. (L6)
+/// [rad / (N m s^2)].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpdBounds {
+    /// Smallest eigenvalue, > 0: `1 / w_min` bounds the inertia the law may assume.
+    pub w_min: f64,
+    /// Largest eigenvalue, > `w_min`.
+    pub w_max: f64,
+}
+
+/// Largest joint count the projection of Eq. (L6) handles (fixed-size eigensolvers).
+pub const SPD_MAX_JOINTS: usize = 3;
+
+impl SpdBounds {
+    pub fn validate(&self, n: usize) -> Result<(), ConfigError> {
+        if !(self.w_min.is_finite() && self.w_min > 0.0) {
+            return Err(ConfigError::invalid(
+                "w_spd.w_min",
+                format!("must be finite and > 0, got {}", self.w_min),
+            ));
+        }
+        if self.w_max.is_nan() || self.w_max <= self.w_min {
+            return Err(ConfigError::invalid(
+                "w_spd.w_max",
+                format!("must be > w_min = {}, got {}", self.w_min, self.w_max),
+            ));
+        }
+        if n > SPD_MAX_JOINTS {
+            return Err(ConfigError::invalid(
+                "w_spd",
+                format!(
+                    "the projection of W_hat supports up to {SPD_MAX_JOINTS} joints, the arm has {n}"
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Project every rule's `W_k` (column `k` of `theta_w`, row `i n + j` = entry `(i, j)`)
+    /// onto the symmetric matrices with eigenvalues in `[w_min, w_max]`. Returns how many
+    /// rules needed more than the symmetrization. Allocation-free.
+    pub fn project(&self, theta_w: &mut DMatrix<f64>, n: usize) -> usize {
+        let mut clipped = 0;
+        for col in theta_w.as_mut_slice().chunks_exact_mut(n * n) {
+            // Symmetrize (projection onto the symmetric subspace).
+            for i in 0..n {
+                for j in i + 1..n {
+                    let s = 0.5 * (col[i * n + j] + col[j * n + i]);
+                    col[i * n + j] = s;
+                    col[j * n + i] = s;
+                }
+            }
+            // Gershgorin: every eigenvalue lies in a disc; if all discs are inside
+            // [w_min, w_max] there is nothing to clip (the common case, no eigensolver).
+            let inside = (0..n).all(|i| {
+                let radius: f64 = (0..n)
+                    .filter(|&j| j != i)
+                    .map(|j| col[i * n + j].abs())
+                    .sum();
+                col[i * n + i] - radius >= self.w_min && col[i * n + i] + radius <= self.w_max
+            });
+            if inside {
+                continue;
+            }
+            clipped += 1;
+            let clip = |l: f64| l.clamp(self.w_min, self.w_max);
+            match n {
+                1 => col[0] = clip(col[0]),
+                2 => {
+                    let m = Matrix2::from_row_slice(col);
+                    let e = m.symmetric_eigen();
+                    let l = e.eigenvalues.map(clip);
+                    let v = e.eigenvectors;
+                    let p = v * Matrix2::from_diagonal(&l) * v.transpose();
+                    for i in 0..2 {
+                        for j in 0..2 {
+                            col[i * 2 + j] = 0.5 * (p[(i, j)] + p[(j, i)]);
+                        }
+                    }
+                }
+                3 => {
+                    let m = Matrix3::from_row_slice(col);
+                    let e = m.symmetric_eigen();
+                    let l = e.eigenvalues.map(clip);
+                    let v = e.eigenvectors;
+                    let p = v * Matrix3::from_diagonal(&l) * v.transpose();
+                    for i in 0..3 {
+                        for j in 0..3 {
+                            col[i * 3 + j] = 0.5 * (p[(i, j)] + p[(j, i)]);
+                        }
+                    }
+                }
+                _ => unreachable!("validated: n <= SPD_MAX_JOINTS"),
+            }
+        }
+        clipped
+    }
+}
+
+/// Filter state of Eqs. (L1)–(L3).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CompositeState {
+    /// `phi_u = H[xi_u]` (`m_u`).
+    phi_u: Vec<f64>,
+    /// `phi_wj = H[xi_w tau_j]`, `j`-major: entry `j m_w + k` (`n m_w`).
+    phi_w: Vec<f64>,
+    /// `qd_f = H[qd]` (`n`).
+    qd_f: Vec<f64>,
+    /// The measurement of the previous period (held over it), `n`.
+    qd_prev: Vec<f64>,
+    /// `y = a (qd - qd_f)`, the filtered measured acceleration [rad/s^2] (`n`).
+    pub y: Vec<f64>,
+    /// `y_hat`, the filtered predicted acceleration [rad/s^2] (`n`).
+    pub y_hat: Vec<f64>,
+    /// `y_hat - y` before the clip [rad/s^2] (`n`).
+    pub eps: Vec<f64>,
+    /// Whether the filters hold a past (false before the first step and after a reset).
+    started: bool,
+}
+
+impl CompositeState {
+    pub fn new(n: usize, m_u: usize, m_w: usize) -> Self {
+        CompositeState {
+            phi_u: vec![0.0; m_u],
+            phi_w: vec![0.0; n * m_w],
+            qd_f: vec![0.0; n],
+            qd_prev: vec![0.0; n],
+            y: vec![0.0; n],
+            y_hat: vec![0.0; n],
+            eps: vec![0.0; n],
+            started: false,
+        }
+    }
+
+    /// Forget the filters' past: the next step starts them from the measurement, with
+    /// `y = y_hat = 0` (zero initial conditions on both sides of Eq. L1–L2).
+    pub fn reset(&mut self) {
+        self.started = false;
+        for v in [
+            &mut self.phi_u,
+            &mut self.phi_w,
+            &mut self.y,
+            &mut self.y_hat,
+            &mut self.eps,
+        ] {
+            v.fill(0.0);
+        }
+    }
+
+    /// Eqs. (L1)–(L3) at the start of period `k`: advance `qd_f` over the previous period
+    /// and form `y`, `y_hat` (with the current `theta`) and `eps`. The regressors were
+    /// advanced at the end of the previous period ([`CompositeState::advance_regressors`]).
+    pub fn measure(
+        &mut self,
+        p: &CompositeParams,
+        qd: &[f64],
+        dt: f64,
+        theta_u: &DMatrix<f64>,
+        theta_w: &DMatrix<f64>,
+    ) {
+        let n = qd.len();
+        if !self.started {
+            self.qd_f.copy_from_slice(qd);
+            self.qd_prev.copy_from_slice(qd);
+            self.y.fill(0.0);
+            self.y_hat.fill(0.0);
+            self.eps.fill(0.0);
+            self.started = true;
+            return;
+        }
+        let c = (-p.filter_bandwidth * dt).exp();
+        let m_u = self.phi_u.len();
+        let m_w = self.phi_w.len() / n.max(1);
+        for i in 0..n {
+            // The rate over the period taken as the mean of its ends (exact for a ramp to
+            // O((a dt)^2); holding the first sample would lag by dt / 2).
+            let held = 0.5 * (self.qd_prev[i] + qd[i]);
+            self.qd_f[i] = c * self.qd_f[i] + (1.0 - c) * held;
+            self.y[i] = p.filter_bandwidth * (qd[i] - self.qd_f[i]);
+            let mut yh = 0.0;
+            for k in 0..m_u {
+                yh += theta_u[(i, k)] * self.phi_u[k];
+            }
+            for j in 0..n {
+                let phi = &self.phi_w[j * m_w..(j + 1) * m_w];
+                for k in 0..m_w {
+                    yh += theta_w[(i * n + j, k)] * phi[k];
+                }
+            }
+            self.y_hat[i] = yh;
+            self.eps[i] = yh - self.y[i];
+        }
+        self.qd_prev.copy_from_slice(qd);
+    }
+
+    /// Eq. (L4): the normalized-gradient step on `theta` over `dt`.
+    pub fn update(
+        &self,
+        p: &CompositeParams,
+        dt: f64,
+        theta_u: &mut DMatrix<f64>,
+        theta_w: &mut DMatrix<f64>,
+    ) {
+        if !self.started || p.gain == 0.0 {
+            return;
+        }
+        let n = self.eps.len();
+        let m_u = self.phi_u.len();
+        let m_w = self.phi_w.len() / n.max(1);
+        let s2 = p.torque_scale * p.torque_scale;
+        let norm = 1.0
+            + self.phi_u.iter().map(|v| v * v).sum::<f64>()
+            + self.phi_w.iter().map(|v| v * v).sum::<f64>() / s2;
+        let g = p.gain * dt / norm;
+        for i in 0..n {
+            let e = self.eps[i].clamp(-p.error_clip, p.error_clip);
+            let gu = g * e;
+            for k in 0..m_u {
+                theta_u[(i, k)] -= gu * self.phi_u[k];
+            }
+            let gw = gu / s2;
+            for j in 0..n {
+                let phi = &self.phi_w[j * m_w..(j + 1) * m_w];
+                for k in 0..m_w {
+                    theta_w[(i * n + j, k)] -= gw * phi[k];
+                }
+            }
+        }
+    }
+
+    /// Advance the regressors over the period `[t_k, t_k+1)` with `xi(x_k)` and the torque
+    /// `tau_k` held over it (ZOH).
+    pub fn advance_regressors(
+        &mut self,
+        p: &CompositeParams,
+        dt: f64,
+        xi_u: &[f64],
+        xi_w: &[f64],
+        tau: &[f64],
+    ) {
+        let c = (-p.filter_bandwidth * dt).exp();
+        let b = 1.0 - c;
+        for (f, x) in self.phi_u.iter_mut().zip(xi_u) {
+            *f = c * *f + b * x;
+        }
+        let m_w = xi_w.len();
+        for (j, &tj) in tau.iter().enumerate() {
+            for (f, x) in self.phi_w[j * m_w..(j + 1) * m_w].iter_mut().zip(xi_w) {
+                *f = c * *f + b * x * tj;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn projection_clips_the_eigenvalues_and_symmetrizes() {
+        let b = SpdBounds {
+            w_min: 0.1,
+            w_max: 2.0,
+        };
+        // One rule: [[3, 1], [0, -1]] -> symmetric part [[3, .5], [.5, -1]], eigenvalues
+        // outside [0.1, 2] on both sides.
+        let mut th = DMatrix::from_column_slice(4, 2, &[3.0, 1.0, 0.0, -1.0, 1.0, 0.0, 0.0, 1.0]);
+        assert_eq!(b.project(&mut th, 2), 1, "the identity rule is inside");
+        let w = Matrix2::new(th[(0, 0)], th[(1, 0)], th[(2, 0)], th[(3, 0)]);
+        assert_eq!(w[(0, 1)], w[(1, 0)]);
+        let e = w.symmetric_eigen().eigenvalues;
+        let (lo, hi) = (e.min(), e.max());
+        assert!((lo - 0.1).abs() < 1e-12 && (hi - 2.0).abs() < 1e-12, "{e}");
+        assert_eq!(th.column(1).as_slice(), &[1.0, 0.0, 0.0, 1.0]);
+    }
+
+    #[test]
+    fn projection_keeps_a_matrix_already_inside() {
+        let b = SpdBounds {
+            w_min: 0.1,
+            w_max: 2.0,
+        };
+        // Eigenvalues 0.5 and 1.5, but its Gershgorin discs leave [0.1, 2]: the
+        // eigensolver runs and must give it back unchanged.
+        let mut th = DMatrix::from_column_slice(4, 1, &[1.0, 0.5, 0.5, 1.0]);
+        let before = th.clone();
+        b.project(&mut th, 2);
+        assert!((th - before).abs().max() < 1e-12);
+    }
+
+    #[test]
+    fn projection_in_three_joints_bounds_the_spectrum() {
+        let b = SpdBounds {
+            w_min: 0.05,
+            w_max: 1.0,
+        };
+        let mut th =
+            DMatrix::from_column_slice(9, 1, &[2.0, 0.3, -0.2, 0.1, 0.0, 0.4, -0.2, 0.4, 0.5]);
+        assert_eq!(b.project(&mut th, 3), 1);
+        let w = Matrix3::from_row_slice(th.as_slice());
+        assert!((w - w.transpose()).abs().max() < 1e-15);
+        let e = w.symmetric_eigen().eigenvalues;
+        assert!(e.min() >= 0.05 - 1e-12 && e.max() <= 1.0 + 1e-12, "{e}");
+    }
+
+    #[test]
+    fn bounds_refuse_more_joints_than_the_eigensolvers_handle() {
+        let b = SpdBounds {
+            w_min: 0.1,
+            w_max: 1.0,
+        };
+        assert!(b.validate(3).is_ok());
+        assert_eq!(b.validate(4).unwrap_err().name, "w_spd");
+        let bad = SpdBounds {
+            w_min: 1.0,
+            w_max: 1.0,
+        };
+        assert_eq!(bad.validate(2).unwrap_err().name, "w_spd.w_max");
+    }
+
+    /// A scalar plant qdd = u + w tau with constant u, w and one rule (xi = 1): the
+    /// composite update alone identifies u and w from qd, without differentiating it.
+    #[test]
+    fn composite_update_identifies_a_constant_scalar_model_from_rates() {
+        let p = CompositeParams {
+            filter_bandwidth: 20.0,
+            gain: 10.0,
+            torque_scale: 5.0,
+            error_clip: f64::INFINITY,
+        };
+        let (u, w, dt) = (-3.0, 0.5, 1e-3);
+        let mut th_u = DMatrix::zeros(1, 1);
+        let mut th_w = DMatrix::from_element(1, 1, 0.1);
+        let mut s = CompositeState::new(1, 1, 1);
+        let mut qd = 0.0;
+        for k in 0..120_000 {
+            let t = k as f64 * dt;
+            // A torque rich enough to tell u from w tau.
+            let tau = 4.0 + 3.0 * (2.0 * t).sin() + (7.3 * t).cos();
+            s.measure(&p, &[qd], dt, &th_u, &th_w);
+            s.update(&p, dt, &mut th_u, &mut th_w);
+            s.advance_regressors(&p, dt, &[1.0], &[1.0], &[tau]);
+            qd += (u + w * tau) * dt;
+        }
+        // From (0, 0.1): 1 % of u and 0.2 % of w after 120 s.
+        assert!((th_u[(0, 0)] - u).abs() < 3e-2, "u_hat {}", th_u[(0, 0)]);
+        assert!((th_w[(0, 0)] - w).abs() < 1e-3, "w_hat {}", th_w[(0, 0)]);
+        assert!(s.eps[0].abs() < 1e-2, "eps {}", s.eps[0]);
+    }
+
+    #[test]
+    fn composite_gain_zero_measures_but_does_not_adapt() {
+        let p = CompositeParams {
+            filter_bandwidth: 20.0,
+            gain: 0.0,
+            torque_scale: 1.0,
+            error_clip: f64::INFINITY,
+        };
+        let mut th_u = DMatrix::zeros(1, 1);
+        let mut th_w = DMatrix::from_element(1, 1, 0.1);
+        let mut s = CompositeState::new(1, 1, 1);
+        let mut qd = 0.0;
+        for _ in 0..1000 {
+            s.measure(&p, &[qd], 1e-3, &th_u, &th_w);
+            s.update(&p, 1e-3, &mut th_u, &mut th_w);
+            s.advance_regressors(&p, 1e-3, &[1.0], &[1.0], &[1.0]);
+            qd += 2.0 * 1e-3;
+        }
+        assert_eq!((th_u[(0, 0)], th_w[(0, 0)]), (0.0, 0.1));
+        // y -> qdd = 2 and y_hat -> 0.1 * 1: eps -> -1.9.
+        assert!(
+            (s.y[0] - 2.0).abs() < 1e-2 && (s.eps[0] + 1.9).abs() < 1e-2,
+            "{s:?}"
+        );
+    }
+
+    #[test]
+    fn a_wild_sample_moves_the_model_by_at_most_the_clipped_step() {
+        let p = CompositeParams {
+            filter_bandwidth: 20.0,
+            gain: 50.0,
+            torque_scale: 1.0,
+            error_clip: 10.0,
+        };
+        let mut th_u = DMatrix::zeros(1, 1);
+        let mut th_w = DMatrix::from_element(1, 1, 0.1);
+        let mut s = CompositeState::new(1, 1, 1);
+        s.measure(&p, &[0.0], 1e-3, &th_u, &th_w);
+        s.advance_regressors(&p, 1e-3, &[1.0], &[1.0], &[1.0]);
+        // A rate jump of 1e4 rad/s in one period: y = 2e5 rad/s^2.
+        s.measure(&p, &[1e4], 1e-3, &th_u, &th_w);
+        s.update(&p, 1e-3, &mut th_u, &mut th_w);
+        assert!(s.eps[0] < -1e4);
+        assert!(th_u[(0, 0)].abs() <= 50.0 * 1e-3 * 10.0 + 1e-15);
+    }
+}
