@@ -617,6 +617,7 @@ pub fn analyse(path: &Path, opts: &Options) -> Result<Report, AnalysisError> {
             adaptive: Default::default(),
             qdd_err2: f64::NAN,
             qdd_true2: f64::NAN,
+            stiffness: f64::NAN,
         });
     }
     if rows.is_empty() {

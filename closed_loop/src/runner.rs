@@ -96,6 +96,9 @@ pub enum Disturbance {
     /// The controller restarts at `at` [s]: a fresh law (initial adaptive state), and its
     /// trajectory time starts again from 0, as a restarted node does.
     Restart { at: f64 },
+    /// From `at` [s] on, the law's adaptation is frozen (`Adaptation::Frozen`): the torque
+    /// uses the model learned so far (to measure what the model carries). FARC only.
+    FreezeAdaptation { at: f64 },
 }
 
 impl Disturbance {
@@ -236,6 +239,9 @@ pub struct Row {
     /// at the true state [(rad/s^2)^2]. NaN otherwise.
     pub qdd_err2: f64,
     pub qdd_true2: f64,
+    /// With `Scenario::analyze_approximation` (FARC): `FarcLaw::effective_stiffness` of
+    /// this period [N m/rad]. NaN otherwise.
+    pub stiffness: f64,
 }
 
 impl Row {
@@ -392,6 +398,7 @@ pub fn run_with(
         adaptive: AdaptiveNorms::default(),
         qdd_err2: f64::NAN,
         qdd_true2: f64::NAN,
+        stiffness: f64::NAN,
     };
     let mut summary = RunSummary {
         n,
@@ -427,6 +434,12 @@ pub fn run_with(
                     controller = Some(spec.build()?);
                 }
                 t_ref0 = t;
+            }
+            if let Disturbance::FreezeAdaptation { at } = *d
+                && (t - at).abs() < 0.5 * dt
+                && let Some(Controller::Farc(law)) = &mut controller
+            {
+                law.set_adaptation(farc_controller::Adaptation::Frozen);
             }
         }
         let mode = scenario.schedule.mode_at(t);
@@ -546,6 +559,7 @@ pub fn run_with(
                 }
                 row.qdd_err2 = err2;
                 row.qdd_true2 = true2;
+                row.stiffness = law.effective_stiffness();
             }
         }
         for (p, v) in summary.tau_peak.iter_mut().zip(&row.tau) {

@@ -21,66 +21,14 @@
 use std::thread;
 
 use closed_loop::cases::{DisturbanceCase, Named};
-use closed_loop::runner::{Noise, Row, RunSummary, Scenario, Schedule, run_with};
+use closed_loop::runner::{RunSummary, Scenario, Schedule};
 use farc_controller::{AdaptiveNorms, FarcParams};
 
-const LIMIT: f64 = 200.0;
-
-fn noise(seed: u64, scale: f64) -> Option<Noise> {
-    Some(Noise {
-        q_std: 1e-4 * scale,
-        qd_std: 1e-3 * scale,
-        seed,
-    })
-}
-
-/// Peaks of the adaptive norms (`delta`: minimum) and task-error RMS over one window.
-#[derive(Debug, Clone, Copy)]
-struct Window {
-    from: f64,
-    to: f64,
-    peak: AdaptiveNorms,
-    task_sq: f64,
-    samples: usize,
-    saturated: usize,
-}
-
-impl Window {
-    fn new(from: f64, to: f64) -> Self {
-        Window {
-            from,
-            to,
-            peak: AdaptiveNorms::empty(),
-            task_sq: 0.0,
-            samples: 0,
-            saturated: 0,
-        }
-    }
-
-    fn add(&mut self, r: &Row) {
-        if r.t < self.from - 1e-9 || r.t >= self.to - 1e-9 {
-            return;
-        }
-        self.peak.peak(&r.adaptive);
-        self.task_sq += r.task_error().powi(2);
-        self.samples += 1;
-        if r.tau.iter().any(|t| t.abs() >= LIMIT - 1e-9) {
-            self.saturated += 1;
-        }
-    }
-
-    fn task_rms(&self) -> f64 {
-        (self.task_sq / self.samples.max(1) as f64).sqrt()
-    }
-}
+mod common;
+use common::{LIMIT, Window, noise, run_spec_windows};
 
 fn run_windows(sc: &Scenario, named: Named, windows: &[(f64, f64)]) -> (RunSummary, Vec<Window>) {
-    let mut ws: Vec<Window> = windows.iter().map(|&(a, b)| Window::new(a, b)).collect();
-    let s = run_with(sc, &named.spec(Some(LIMIT)), |r| {
-        ws.iter_mut().for_each(|w| w.add(r))
-    })
-    .unwrap();
-    (s, ws)
+    run_spec_windows(sc, &named.spec(Some(LIMIT)), windows)
 }
 
 /// The compact set of Eq. (B9) for the default parameters.

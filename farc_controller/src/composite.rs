@@ -11,8 +11,11 @@
 //! - (L2) predicted: `y_hat_i = phi_u^T theta_u_i + sum_j phi_wj^T theta_w_ij`, with
 //!   `phi_u = H[xi_u(x)]` and `phi_wj = H[xi_w(x) tau_j]` (the torque as applied, after
 //!   the limit: it is what the arm responded to);
-//! - (L3) prediction error `eps_i = y_hat_i - y_i`, clipped to `[-eps_max, eps_max]` (a
-//!   Huber gradient: one wild sample moves the model by a bounded step);
+//! - (L3) prediction error `eps_i = y_hat_i - y_i`. A sample with some
+//!   `|eps_i| > eps_out` is an outlier (a burst of wrong states, a glitch: no rigid arm
+//!   under a bounded torque accelerates like that against a model in its bounds): `theta`
+//!   is not adapted in that period and the filters restart from the next sample, so the
+//!   wrong sample leaves no trace in them;
 //! - (L4) normalized gradient, with `N = 1 + |phi_u|^2 + sum_j |phi_wj|^2 / tau_s^2`:
 //!   `theta_u_i -= gamma dt phi_u eps_i / N`,
 //!   `theta_w_ij -= (gamma / tau_s^2) dt phi_wj eps_i / N`. `tau_s` [N m] scales the
@@ -51,8 +54,8 @@ pub struct CompositeParams {
     pub gain: f64,
     /// Torque scale `tau_s` [N m], > 0: the torque regressors are divided by it.
     pub torque_scale: f64,
-    /// Clip of the prediction error used in the update [rad/s^2], > 0 (`inf` = none).
-    pub error_clip: f64,
+    /// Outlier threshold `eps_out` on `|eps_i|` [rad/s^2], > 0 (`inf` = none), Eq. (L3).
+    pub outlier_threshold: f64,
 }
 
 impl CompositeParams {
@@ -69,7 +72,7 @@ impl CompositeParams {
         };
         pos("filter_bandwidth", self.filter_bandwidth, false)?;
         pos("torque_scale", self.torque_scale, false)?;
-        pos("error_clip", self.error_clip, true)?;
+        pos("outlier_threshold", self.outlier_threshold, true)?;
         if !(self.gain.is_finite() && self.gain >= 0.0) {
             return Err(ConfigError::invalid(
                 "composite.gain",
@@ -199,6 +202,12 @@ pub struct CompositeState {
     pub eps: Vec<f64>,
     /// Whether the filters hold a past (false before the first step and after a reset).
     started: bool,
+    /// Whether the last measured sample was an outlier (Eq. L3).
+    pub outlier: bool,
+    /// Whether the last measured sample (re)started the filters: no prediction error yet.
+    fresh: bool,
+    /// Outlier samples since construction.
+    pub outliers: u64,
 }
 
 impl CompositeState {
@@ -212,6 +221,9 @@ impl CompositeState {
             y_hat: vec![0.0; n],
             eps: vec![0.0; n],
             started: false,
+            outlier: false,
+            fresh: true,
+            outliers: 0,
         }
     }
 
@@ -219,6 +231,7 @@ impl CompositeState {
     /// `y = y_hat = 0` (zero initial conditions on both sides of Eq. L1–L2).
     pub fn reset(&mut self) {
         self.started = false;
+        self.outlier = false;
         for v in [
             &mut self.phi_u,
             &mut self.phi_w,
@@ -243,14 +256,19 @@ impl CompositeState {
     ) {
         let n = qd.len();
         if !self.started {
+            self.phi_u.fill(0.0);
+            self.phi_w.fill(0.0);
             self.qd_f.copy_from_slice(qd);
             self.qd_prev.copy_from_slice(qd);
             self.y.fill(0.0);
             self.y_hat.fill(0.0);
             self.eps.fill(0.0);
             self.started = true;
+            self.outlier = false;
+            self.fresh = true;
             return;
         }
+        self.fresh = false;
         let c = (-p.filter_bandwidth * dt).exp();
         let m_u = self.phi_u.len();
         let m_w = self.phi_w.len() / n.max(1);
@@ -274,6 +292,19 @@ impl CompositeState {
             self.eps[i] = yh - self.y[i];
         }
         self.qd_prev.copy_from_slice(qd);
+        self.outlier = self.eps.iter().any(|e| e.abs() > p.outlier_threshold);
+        if self.outlier {
+            self.outliers += 1;
+            // Restart the filters from the next sample (the counter and eps are kept).
+            self.started = false;
+        }
+    }
+
+    /// Whether `theta` may adapt this period: the filters held a past before this sample
+    /// and the sample is not an outlier (Eq. L3). The law also holds its tracking-error
+    /// adaptation while this is false: a sample right after an outlier is as suspect.
+    pub fn sample_usable(&self) -> bool {
+        self.started && !self.outlier && !self.fresh
     }
 
     /// Eq. (L4): the normalized-gradient step on `theta` over `dt`.
@@ -284,7 +315,7 @@ impl CompositeState {
         theta_u: &mut DMatrix<f64>,
         theta_w: &mut DMatrix<f64>,
     ) {
-        if !self.started || p.gain == 0.0 {
+        if !self.sample_usable() || p.gain == 0.0 {
             return;
         }
         let n = self.eps.len();
@@ -296,8 +327,7 @@ impl CompositeState {
             + self.phi_w.iter().map(|v| v * v).sum::<f64>() / s2;
         let g = p.gain * dt / norm;
         for i in 0..n {
-            let e = self.eps[i].clamp(-p.error_clip, p.error_clip);
-            let gu = g * e;
+            let gu = g * self.eps[i];
             for k in 0..m_u {
                 theta_u[(i, k)] -= gu * self.phi_u[k];
             }
@@ -321,6 +351,10 @@ impl CompositeState {
         xi_w: &[f64],
         tau: &[f64],
     ) {
+        if !self.started {
+            // Restarting (after an outlier): zero initial conditions, as at the first step.
+            return;
+        }
         let c = (-p.filter_bandwidth * dt).exp();
         let b = 1.0 - c;
         for (f, x) in self.phi_u.iter_mut().zip(xi_u) {
@@ -409,7 +443,7 @@ mod tests {
             filter_bandwidth: 20.0,
             gain: 10.0,
             torque_scale: 5.0,
-            error_clip: f64::INFINITY,
+            outlier_threshold: f64::INFINITY,
         };
         let (u, w, dt) = (-3.0, 0.5, 1e-3);
         let mut th_u = DMatrix::zeros(1, 1);
@@ -437,7 +471,7 @@ mod tests {
             filter_bandwidth: 20.0,
             gain: 0.0,
             torque_scale: 1.0,
-            error_clip: f64::INFINITY,
+            outlier_threshold: f64::INFINITY,
         };
         let mut th_u = DMatrix::zeros(1, 1);
         let mut th_w = DMatrix::from_element(1, 1, 0.1);
@@ -458,22 +492,34 @@ mod tests {
     }
 
     #[test]
-    fn a_wild_sample_moves_the_model_by_at_most_the_clipped_step() {
+    fn an_outlier_sample_does_not_adapt_and_restarts_the_filters() {
         let p = CompositeParams {
             filter_bandwidth: 20.0,
             gain: 50.0,
             torque_scale: 1.0,
-            error_clip: 10.0,
+            outlier_threshold: 10.0,
         };
-        let mut th_u = DMatrix::zeros(1, 1);
-        let mut th_w = DMatrix::from_element(1, 1, 0.1);
+        let th_u = DMatrix::zeros(1, 1);
+        let th_w = DMatrix::from_element(1, 1, 0.1);
         let mut s = CompositeState::new(1, 1, 1);
         s.measure(&p, &[0.0], 1e-3, &th_u, &th_w);
         s.advance_regressors(&p, 1e-3, &[1.0], &[1.0], &[1.0]);
-        // A rate jump of 1e4 rad/s in one period: y = 2e5 rad/s^2.
-        s.measure(&p, &[1e4], 1e-3, &th_u, &th_w);
-        s.update(&p, 1e-3, &mut th_u, &mut th_w);
-        assert!(s.eps[0] < -1e4);
-        assert!(th_u[(0, 0)].abs() <= 50.0 * 1e-3 * 10.0 + 1e-15);
+        s.measure(&p, &[1e-3], 1e-3, &th_u, &th_w);
+        assert!(s.sample_usable(), "a plausible sample: {s:?}");
+        s.advance_regressors(&p, 1e-3, &[1.0], &[1.0], &[1.0]);
+        // A rate jump of 100 rad/s in one period: y ~ 1e5 rad/s^2.
+        s.measure(&p, &[100.0], 1e-3, &th_u, &th_w);
+        assert!(s.outlier && !s.sample_usable() && s.outliers == 1);
+        let (mut u2, mut w2) = (th_u.clone(), th_w.clone());
+        s.update(&p, 1e-3, &mut u2, &mut w2);
+        assert_eq!(
+            (u2, w2),
+            (th_u.clone(), th_w.clone()),
+            "no adaptation on an outlier"
+        );
+        // The next sample restarts the filters from itself: y = 0, nothing of the jump.
+        s.advance_regressors(&p, 1e-3, &[1.0], &[1.0], &[1.0]);
+        s.measure(&p, &[0.002], 1e-3, &th_u, &th_w);
+        assert!(!s.outlier && s.y[0] == 0.0 && s.phi_u[0] == 0.0, "{s:?}");
     }
 }

@@ -29,7 +29,7 @@ use serde::{Deserialize, Serialize};
 use crate::composite::{CompositeParams, CompositeState, SpdBounds};
 use crate::error::{ConfigError, StepError, check_input};
 use crate::fuzzy::{FuzzyBasis, FuzzyConfig, GaussianSet};
-use crate::trajectory::RefSample;
+use crate::trajectory::{JointRange, RefSample, Trajectory};
 
 /// Modifications of the printed law. [`Robustness::as_printed`] turns all of them off;
 /// [`Robustness::bounded`] (the default) makes every adaptive state stay in a known
@@ -198,18 +198,25 @@ pub const BOUNDED_THETA_W_BOX: f64 = 10.0;
 /// Default dead zone on `||r||` [rad/s] (Eq. B7).
 pub const BOUNDED_DEAD_ZONE: f64 = 0.02;
 
-// Parameters of the learning variant (`FarcParams::learning`), chosen and measured in
-// `docs/paper-notes.md` ("The learning variant") and `docs/results.md`.
-/// Centres of the sets on each joint angle [rad]: the whole turn, one per radian.
-pub const LEARNING_Q_CENTRES: [f64; 7] = [-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0];
-/// Width of the sets on each joint angle [rad].
-pub const LEARNING_Q_WIDTH: f64 = 0.6;
-/// Centres of the sets on each joint rate [rad/s].
-pub const LEARNING_QD_CENTRES: [f64; 3] = [-1.0, 0.0, 1.0];
-/// Width of the sets on each joint rate [rad/s].
-pub const LEARNING_QD_WIDTH: f64 = 0.7;
+// Parameters of the learning variant (`FarcParams::learning_for`), chosen and measured
+// in `docs/paper-notes.md` ("The learning variant") and `docs/results.md`.
+/// Sets on each joint angle, spread evenly over the reference's range widened by
+/// [`LEARNING_Q_MARGIN`] on each side.
+pub const LEARNING_Q_SETS: usize = 5;
+/// Margin added on each side of each joint's reference range [rad].
+pub const LEARNING_Q_MARGIN: f64 = 0.2;
+/// Sets on each joint rate, over the reference's rate range widened by
+/// [`LEARNING_QD_MARGIN`].
+pub const LEARNING_QD_SETS: usize = 3;
+/// Margin on each side of each joint's reference rate range [rad/s].
+pub const LEARNING_QD_MARGIN: f64 = 0.2;
+/// Width of every set as a fraction of the spacing of its centres.
+pub const LEARNING_WIDTH_PER_SPACING: f64 = 0.6;
+/// How far ahead the reference is sampled for its range [s] (15 periods of the circle;
+/// the waypoint spline ends at 10 s).
+pub const LEARNING_RANGE_HORIZON: f64 = 60.0;
 /// `alpha` [1/s].
-pub const LEARNING_ALPHA: f64 = 1.0;
+pub const LEARNING_ALPHA: f64 = 0.2;
 /// `beta` [N m s/rad].
 pub const LEARNING_BETA: f64 = 80.0;
 /// `Lambda` [1/s].
@@ -229,8 +236,10 @@ pub const LEARNING_FILTER_BANDWIDTH: f64 = 20.0;
 pub const LEARNING_COMPOSITE_GAIN: f64 = 100.0;
 /// Torque scale `tau_s` of Eq. (L4) [N m].
 pub const LEARNING_TORQUE_SCALE: f64 = 50.0;
-/// Clip of the prediction error in Eq. (L3) [rad/s^2].
-pub const LEARNING_ERROR_CLIP: f64 = 50.0;
+/// Outlier threshold of the prediction error, Eq. (L3) [rad/s^2]: ten times the gravity
+/// acceleration of a metre-long link; far above what a model inside its bounds misses by
+/// (after a ground -> orbit switch: ~15 rad/s^2 on Table 1's arm).
+pub const LEARNING_OUTLIER_THRESHOLD: f64 = 100.0;
 
 /// Whether the law integrates its adaptive laws.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -332,37 +341,66 @@ impl FarcParams {
         }
     }
 
-    /// The learning variant `farc-learning` (issue 14 B; `docs/paper-notes.md`, "The
-    /// learning variant"): composite adaptation (Eqs. L1–L4) on a partition of the whole
-    /// joint range, `W_hat` on `q` only and kept symmetric positive definite (L6), started
-    /// at a nominal inverse inertia (L7), and feedback gains 10x below Table 2's effective
-    /// stiffness: `beta Lambda = 2000` N m/rad.
+    /// The learning variant for the Table 2 circle (two joints):
+    /// [`FarcParams::learning_for`] the default trajectory.
     pub fn learning(n: usize) -> Self {
-        let q_sets = LEARNING_Q_CENTRES;
-        let qd_sets = LEARNING_QD_CENTRES;
-        let mut sets = vec![
-            q_sets
-                .map(|c| GaussianSet {
-                    centre: c,
-                    width: LEARNING_Q_WIDTH
+        let circle = crate::trajectory::TrajectoryConfig::default();
+        if n == circle.n() {
+            Self::learning_for(&circle)
+        } else {
+            Self::learning_over(&JointRange {
+                q: vec![(-std::f64::consts::PI, std::f64::consts::PI); n],
+                qd: vec![(-1.0, 1.0); n],
+            })
+        }
+    }
+
+    /// The learning variant `farc-learning` for a reference (issue 14 B;
+    /// `docs/paper-notes.md`, "The learning variant"): [`FarcParams::learning_over`] the
+    /// joint range `traj` sweeps in its first [`LEARNING_RANGE_HORIZON`] seconds.
+    pub fn learning_for(traj: &impl Trajectory) -> Self {
+        Self::learning_over(&JointRange::of(traj, LEARNING_RANGE_HORIZON, 0.01))
+    }
+
+    /// The learning variant over a joint range: composite adaptation (Eqs. L1–L4);
+    /// `U_hat` on `[q, qd]` and `W_hat` on `q` only, with [`LEARNING_Q_SETS`] sets per
+    /// angle and [`LEARNING_QD_SETS`] per rate spread over the range plus a margin;
+    /// `W_hat` kept symmetric positive definite (L6), started at a nominal inverse inertia
+    /// (L7); feedback gains 10x below Table 2's effective stiffness: `beta Lambda = 2000`
+    /// N m/rad, and at most `(alpha / w_min + beta) Lambda = 2250` N m/rad whatever
+    /// `W_hat` learns.
+    pub fn learning_over(range: &JointRange) -> Self {
+        let n = range.q.len();
+        let spread = |(lo, hi): (f64, f64), margin: f64, k: usize| -> Vec<GaussianSet> {
+            let (lo, hi) = (lo - margin, hi + margin);
+            let spacing = (hi - lo) / (k - 1) as f64;
+            (0..k)
+                .map(|i| GaussianSet {
+                    centre: lo + spacing * i as f64,
+                    width: LEARNING_WIDTH_PER_SPACING * spacing,
                 })
-                .to_vec();
-            n
-        ];
-        sets.extend(vec![
-            qd_sets
-                .map(|c| GaussianSet {
-                    centre: c,
-                    width: LEARNING_QD_WIDTH
-                })
-                .to_vec();
-            n
-        ]);
+                .collect()
+        };
+        let q_sets: Vec<Vec<GaussianSet>> = range
+            .q
+            .iter()
+            .map(|&r| spread(r, LEARNING_Q_MARGIN, LEARNING_Q_SETS))
+            .collect();
+        let mut sets = q_sets.clone();
+        sets.extend(
+            range
+                .qd
+                .iter()
+                .map(|&r| spread(r, LEARNING_QD_MARGIN, LEARNING_QD_SETS)),
+        );
         let fuzzy_u = FuzzyConfig {
             inputs: (0..2 * n).collect(),
             sets,
         };
-        let fuzzy_w = FuzzyConfig::uniform((0..n).collect(), &q_sets, LEARNING_Q_WIDTH);
+        let fuzzy_w = FuzzyConfig {
+            inputs: (0..n).collect(),
+            sets: q_sets,
+        };
         FarcParams {
             alpha: vec![LEARNING_ALPHA; n],
             beta: LEARNING_BETA,
@@ -377,6 +415,10 @@ impl FarcParams {
                 // a leakage would bias the weakly excited directions (docs/paper-notes.md).
                 theta_leakage: 0.0,
                 theta_w_box: f64::INFINITY,
+                // The tracking-error gradient is held while saturated; the prediction
+                // error (formed with the applied torque) keeps learning, so a wrong
+                // W_hat cannot lock the torque at its limit.
+                freeze_when_saturated: true,
                 ..Robustness::bounded()
             },
             w_init: LEARNING_W_INIT,
@@ -388,7 +430,7 @@ impl FarcParams {
                 filter_bandwidth: LEARNING_FILTER_BANDWIDTH,
                 gain: LEARNING_COMPOSITE_GAIN,
                 torque_scale: LEARNING_TORQUE_SCALE,
-                error_clip: LEARNING_ERROR_CLIP,
+                outlier_threshold: LEARNING_OUTLIER_THRESHOLD,
             }),
             ..Self::table2(n)
         }
@@ -735,6 +777,27 @@ impl FarcLaw {
         self.composite.as_ref()
     }
 
+    /// Effective feedback stiffness of the last step [N m/rad]: the spectral norm of
+    /// `d tau_c / d e = W_hat^T A^-1 (alpha + beta W_hat) Lambda` (Eqs. 13, 26) at the
+    /// step's `W_hat`, the model held (with `epsilon -> 0`: `(alpha W_hat^-1 + beta)
+    /// Lambda`). Table 2 with a learned `W_hat` gives about `beta Lambda = 25 000`.
+    /// Allocates: a diagnostic, not for the control path.
+    pub fn effective_stiffness(&self) -> f64 {
+        let n = self.n();
+        let p = &self.params;
+        let w = &self.terms.w_hat;
+        let a = DMatrix::identity(n, n) * p.epsilon + w * w.transpose();
+        let Some(a_inv) = a.try_inverse() else {
+            return f64::INFINITY;
+        };
+        let fb = DMatrix::from_diagonal(&DVector::from_column_slice(&p.alpha)) + w * p.beta;
+        let k = w.transpose()
+            * a_inv
+            * fb
+            * DMatrix::from_diagonal(&DVector::from_column_slice(&p.lambda));
+        k.singular_values().max()
+    }
+
     pub fn adaptation(&self) -> Adaptation {
         self.adaptation
     }
@@ -949,7 +1012,10 @@ impl FarcLaw {
         }
         let delta_rate = -p.lambda0 * s / denom;
         // Conditional integration (B8): while saturated the applied torque is not the law's.
-        let adapt_theta = !(rb.freeze_when_saturated && t.saturated);
+        // And no adaptation on a sample the composite filters cannot use (an outlier or
+        // the restart right after one, L3).
+        let suspect = self.composite.as_ref().is_some_and(|c| !c.sample_usable());
+        let adapt_theta = !(suspect || (rb.freeze_when_saturated && t.saturated));
         // Dead zone (B7) for the robust-gain estimates and delta.
         let outside_dead_zone = rb.dead_zone == 0.0 || r2 > rb.dead_zone * rb.dead_zone;
         let adapt_robust = !(rb.freeze_robust_when_saturated && t.saturated) && outside_dead_zone;

@@ -396,6 +396,37 @@ impl Trajectory for TrajectoryConfig {
     }
 }
 
+/// Where a reference goes: per joint, the range of `q` [rad] and of `qd` [rad/s].
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointRange {
+    /// `(min, max)` of `q_ref` per joint.
+    pub q: Vec<(f64, f64)>,
+    /// `(min, max)` of `qd_ref` per joint.
+    pub qd: Vec<(f64, f64)>,
+}
+
+impl JointRange {
+    /// The range of `traj` over `[0, horizon]` [s], sampled every `step` [s].
+    pub fn of(traj: &impl Trajectory, horizon: f64, step: f64) -> Self {
+        let n = traj.n();
+        let mut r = JointRange {
+            q: vec![(f64::INFINITY, f64::NEG_INFINITY); n],
+            qd: vec![(f64::INFINITY, f64::NEG_INFINITY); n],
+        };
+        let mut s = RefSample::zeros(n);
+        let k = (horizon / step).ceil() as usize;
+        for i in 0..=k {
+            traj.sample(i as f64 * step, &mut s);
+            for j in 0..n {
+                let (q, qd) = (&mut r.q[j], &mut r.qd[j]);
+                *q = (q.0.min(s.q[j]), q.1.max(s.q[j]));
+                *qd = (qd.0.min(s.qd[j]), qd.1.max(s.qd[j]));
+            }
+        }
+        r
+    }
+}
+
 /// Planar forward kinematics of a serial chain from its first joint [m].
 pub fn planar_fk(link_lengths: &[f64], q: &[f64]) -> [f64; 2] {
     let (mut x, mut y, mut phi) = (0.0, 0.0, 0.0);
