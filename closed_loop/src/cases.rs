@@ -122,6 +122,24 @@ impl Named {
             (_, spec) => spec,
         }
     }
+
+    /// [`Named::spec_for`] the scenario's arm, and for the learning variant its partition
+    /// over the scenario's reference ([`FarcParams::learning_for`]): what a user running
+    /// that case gets.
+    pub fn spec_for_scenario(
+        self,
+        torque_limit: Option<f64>,
+        scenario: &crate::runner::Scenario,
+    ) -> ControllerSpec {
+        match self {
+            Named::FarcLearning => {
+                let mut p = FarcParams::learning_for(&scenario.trajectory);
+                p.torque_limit = vec![torque_limit.unwrap_or(f64::INFINITY); p.n()];
+                ControllerSpec::Farc(Box::new(p))
+            }
+            _ => self.spec_for(torque_limit, &scenario.arm),
+        }
+    }
 }
 
 /// The PD baseline's gravity model of `arm`: its links, and its gravity rotated from the

@@ -6,6 +6,7 @@ pub mod analysis;
 pub mod bag;
 pub mod cases;
 pub mod csv;
+pub mod learning_report;
 pub mod metrics;
 pub mod plots;
 pub mod runner;

@@ -20,12 +20,23 @@ pub struct Metrics {
     pub tau_peak: Vec<f64>,
     /// RMS torque per joint [N m].
     pub tau_rms: Vec<f64>,
+    /// Fraction of periods with some joint at its peak torque's limit (|tau| within 1e-9
+    /// of `limit`, if one was given to [`MetricsAcc::with_limit`]).
+    pub saturated_fraction: f64,
+    /// RMS relative prediction error `sqrt(sum |qdd_hat - qdd|^2 / sum |qdd|^2)` (rows
+    /// with `Row::qdd_true2`; NaN without).
+    pub qdd_rel: f64,
+    /// Largest `Row::stiffness` [N m/rad] (NaN without).
+    pub stiffness_max: f64,
 }
 
 /// Accumulates [`Metrics`] from rows.
 #[derive(Debug, Clone)]
 pub struct MetricsAcc {
     m: Metrics,
+    limit: f64,
+    qdd_err2: f64,
+    qdd_true2: f64,
 }
 
 impl MetricsAcc {
@@ -41,8 +52,20 @@ impl MetricsAcc {
                 joint_max: vec![0.0; n],
                 tau_peak: vec![0.0; n],
                 tau_rms: vec![0.0; n],
+                saturated_fraction: 0.0,
+                qdd_rel: f64::NAN,
+                stiffness_max: f64::NAN,
             },
+            limit: f64::INFINITY,
+            qdd_err2: 0.0,
+            qdd_true2: 0.0,
         }
+    }
+
+    /// Also count the periods at the torque limit `limit` [N m].
+    pub fn with_limit(mut self, limit: f64) -> Self {
+        self.limit = limit;
+        self
     }
 
     pub fn add(&mut self, row: &Row) {
@@ -62,6 +85,20 @@ impl MetricsAcc {
             m.tau_peak[i] = m.tau_peak[i].max(row.tau[i].abs());
             m.tau_rms[i] += row.tau[i] * row.tau[i];
         }
+        if row.tau.iter().any(|t| t.abs() >= self.limit - 1e-9) {
+            m.saturated_fraction += 1.0;
+        }
+        if row.qdd_true2.is_finite() {
+            self.qdd_err2 += row.qdd_err2;
+            self.qdd_true2 += row.qdd_true2;
+        }
+        if row.stiffness.is_finite() {
+            m.stiffness_max = if m.stiffness_max.is_nan() {
+                row.stiffness
+            } else {
+                m.stiffness_max.max(row.stiffness)
+            };
+        }
     }
 
     pub fn finish(&self) -> Metrics {
@@ -70,6 +107,10 @@ impl MetricsAcc {
         m.task_rms = (m.task_rms / k).sqrt();
         for v in m.joint_rms.iter_mut().chain(m.tau_rms.iter_mut()) {
             *v = (*v / k).sqrt();
+        }
+        m.saturated_fraction /= k;
+        if self.qdd_true2 > 0.0 {
+            m.qdd_rel = (self.qdd_err2 / self.qdd_true2).sqrt();
         }
         if m.samples == 0 {
             m.task_rms = f64::NAN;

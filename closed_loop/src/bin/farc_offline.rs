@@ -136,6 +136,13 @@ enum Command {
         #[arg(long, default_value_t = 900.0)]
         long: f64,
     },
+    /// What issue 14 asks of the learning variant `farc-learning`, measured, as a
+    /// Markdown report (cases on all cores; a few minutes). Sections after the marker line
+    /// of an existing file (4 h soak tables, each with its command) are kept.
+    Learning {
+        #[arg(long, default_value = "docs/learning.md")]
+        out: PathBuf,
+    },
 }
 
 fn progress(total: usize, quiet: bool, label: &str) -> ProgressBar {
@@ -403,6 +410,14 @@ fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Paper { out } => paper(&out, cli.quiet),
+        Command::Learning { out } => {
+            let report = closed_loop::learning_report::report()?;
+            let old = std::fs::read_to_string(&out).unwrap_or_default();
+            let text = closed_loop::study::keep_marked_sections(report, &old);
+            std::fs::write(&out, text).with_context(|| format!("writing {}", out.display()))?;
+            eprintln!("wrote {}", out.display());
+            Ok(())
+        }
         Command::Run {
             model,
             switch_at,
@@ -456,7 +471,7 @@ fn main() -> Result<()> {
             let label = format!("{} — {}", controller.label(), schedule.name());
             let (s, rows, m) = run_case(
                 &sc,
-                &controller.spec_for(torque_limit, &sc.arm),
+                &controller.spec_for_scenario(torque_limit, &sc),
                 Some(&csv),
                 bag.as_deref(),
                 cli.quiet,
