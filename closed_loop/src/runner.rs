@@ -560,9 +560,141 @@ pub fn run_with(
     Ok(summary)
 }
 
-/// Run and keep every row.
+/// Run and keep every row: memory grows with the duration (about 250 B per row for two
+/// joints, ~900 MB for an hour at 1 kHz). For tests and short runs; long runs stream
+/// through [`run_with`] and keep at most a [`DecimatedRows`] copy.
 pub fn run(scenario: &Scenario, spec: &ControllerSpec) -> anyhow::Result<(RunSummary, Vec<Row>)> {
     let mut rows = Vec::with_capacity(scenario.periods());
     let summary = run_with(scenario, spec, |r| rows.push(r.clone()))?;
     Ok((summary, rows))
+}
+
+/// A bounded, evenly spaced copy of a stream of rows (for figures of runs of any length):
+/// it keeps the rows whose index is a multiple of `stride`, starting with `stride = 1`, and
+/// when it holds `capacity` rows and another is due it drops every second one and doubles
+/// `stride`. So it never holds more than `capacity` rows, holds at least `capacity / 2` once
+/// that many have been seen, and a run shorter than `capacity` rows is kept whole.
+#[derive(Debug, Clone)]
+pub struct DecimatedRows {
+    rows: Vec<Row>,
+    capacity: usize,
+    stride: usize,
+    seen: usize,
+}
+
+impl DecimatedRows {
+    /// Rows a figure keeps by default (a 20 s run at 1 kHz is kept whole).
+    pub const DEFAULT_CAPACITY: usize = 20_000;
+
+    /// Keeps at most `capacity` (>= 2) rows.
+    pub fn new(capacity: usize) -> Self {
+        assert!(capacity >= 2, "a decimated copy needs room for 2 rows");
+        DecimatedRows {
+            rows: Vec::with_capacity(capacity),
+            capacity,
+            stride: 1,
+            seen: 0,
+        }
+    }
+
+    /// Offers the next row of the stream.
+    pub fn push(&mut self, row: &Row) {
+        let k = self.seen;
+        self.seen += 1;
+        if !k.is_multiple_of(self.stride) {
+            return;
+        }
+        if self.rows.len() == self.capacity {
+            // Positions i hold rows i * stride: keep the even positions.
+            let mut i = 0;
+            self.rows.retain(|_| {
+                i += 1;
+                (i - 1) % 2 == 0
+            });
+            self.stride *= 2;
+            if !k.is_multiple_of(self.stride) {
+                return;
+            }
+        }
+        self.rows.push(row.clone());
+    }
+
+    /// Every `stride()`-th row of the stream is kept.
+    pub fn stride(&self) -> usize {
+        self.stride
+    }
+
+    /// Rows offered so far.
+    pub fn seen(&self) -> usize {
+        self.seen
+    }
+
+    pub fn rows(&self) -> &[Row] {
+        &self.rows
+    }
+
+    pub fn into_rows(self) -> Vec<Row> {
+        self.rows
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row_at(k: usize) -> Row {
+        Row {
+            t: k as f64 * 1e-3,
+            q: vec![0.0; 2],
+            qd: vec![0.0; 2],
+            q_ref: vec![0.0; 2],
+            qd_ref: vec![0.0; 2],
+            tau: vec![0.0; 2],
+            ee: [0.0; 2],
+            ee_ref: [0.0; 2],
+            base: [0.0; 3],
+            mode: Mode::Ground,
+            delta: 0.0,
+            s: 0.0,
+            adaptive_max: 0.0,
+            adaptive: AdaptiveNorms::default(),
+        }
+    }
+
+    #[test]
+    fn decimated_rows_stay_within_capacity_and_evenly_spaced_whatever_the_length() {
+        let cap = 1000;
+        let mut d = DecimatedRows::new(cap);
+        let mut largest = 0;
+        for k in 0..1_000_000 {
+            d.push(&row_at(k));
+            largest = largest.max(d.rows().len());
+        }
+        // An hour's worth of rows would be a thousand times the capacity: the copy is bounded.
+        assert_eq!(largest, cap);
+        assert!(d.rows().len() >= cap / 2, "{}", d.rows().len());
+        let s = d.stride();
+        assert_eq!(d.seen(), 1_000_000);
+        assert!(
+            s * cap >= 1_000_000 && s * cap / 2 < 1_000_000,
+            "stride {s}"
+        );
+        for (i, r) in d.rows().iter().enumerate() {
+            assert_eq!(
+                r.t,
+                (i * s) as f64 * 1e-3,
+                "row {i} is row {} of the stream",
+                i * s
+            );
+        }
+    }
+
+    #[test]
+    fn decimated_rows_keep_a_run_shorter_than_the_capacity_whole() {
+        let mut d = DecimatedRows::new(10_001);
+        let rows: Vec<Row> = (0..10_001).map(row_at).collect();
+        rows.iter().for_each(|r| d.push(r));
+        assert_eq!(d.stride(), 1);
+        assert_eq!(d.into_rows(), rows);
+    }
 }

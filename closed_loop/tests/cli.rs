@@ -156,3 +156,44 @@ fn soak_prints_a_window_table_per_seed() {
         .unwrap();
     assert!(!bad.status.success());
 }
+
+/// `run --csv` streams its rows to the file as they are produced (it keeps no copy of the
+/// run): the file is byte for byte what writing every row of the same scenario, collected
+/// in memory by `runner::run`, through `CsvWriter` gives.
+#[test]
+fn streamed_run_csv_is_byte_identical_to_writing_the_collected_rows() {
+    use closed_loop::cases::Named;
+    use closed_loop::csv::CsvWriter;
+    use closed_loop::runner::{Noise, Scenario, Schedule, run};
+    let out = tmp("streamed");
+    let csv = out.join("s.csv");
+    let o = bin()
+        .args(["run", "--quiet", "--model", "switch", "--switch-at", "1"])
+        .args(["--duration", "2", "--noise-q", "1e-4", "--noise-qd", "1e-3"])
+        .args(["--seed", "5", "--torque-limit", "200", "--plot", "--csv"])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let streamed = std::fs::read(&csv).unwrap();
+
+    let mut sc = Scenario::paper(Schedule::GroundThenSpace { switch_at: 1.0 });
+    sc.duration = 2.0;
+    sc.noise = Some(Noise {
+        q_std: 1e-4,
+        qd_std: 1e-3,
+        seed: 5,
+    });
+    let (_, rows) = run(&sc, &Named::Farc.spec_for(Some(200.0), &sc.arm)).unwrap();
+    assert_eq!(rows.len(), 2000);
+    let mut w = CsvWriter::new(Vec::new(), 2).unwrap();
+    rows.iter().for_each(|r| w.write(r).unwrap());
+    let collected = w.finish().unwrap();
+    assert!(
+        streamed == collected,
+        "streamed CSV ({} bytes) differs from the collected rows' ({} bytes)",
+        streamed.len(),
+        collected.len()
+    );
+    assert!(out.join("s.png").exists());
+}

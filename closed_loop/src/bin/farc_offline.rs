@@ -15,7 +15,9 @@ use closed_loop::bag::BagRecorder;
 use closed_loop::cases::Named;
 use closed_loop::csv::CsvWriter;
 use closed_loop::plots;
-use closed_loop::runner::{ControllerSpec, Noise, Row, RunSummary, Scenario, Schedule, run_with};
+use closed_loop::runner::{
+    ControllerSpec, DecimatedRows, Noise, Row, RunSummary, Scenario, Schedule, run_with,
+};
 use closed_loop::{Metrics, MetricsAcc};
 use indicatif::{ProgressBar, ProgressStyle};
 use plant_sim::ArmParams;
@@ -90,14 +92,18 @@ enum Command {
         /// Arm parameters (TOML, see plant_sim/config/paper_arm.toml). Default: Table 1.
         #[arg(long)]
         arm: Option<PathBuf>,
-        /// CSV output file.
+        /// CSV output file (written row by row as the run goes: memory does not grow with
+        /// the duration).
         #[arg(long, default_value = "out/run.csv")]
         csv: PathBuf,
-        /// Also write a tracking figure next to the CSV.
+        /// Also write a tracking figure next to the CSV. It is drawn from an evenly spaced
+        /// copy of at most 20 000 rows (every row up to 20 s at 1 kHz; for longer runs every
+        /// 2nd, 4th, ... row), so memory stays flat with it too.
         #[arg(long)]
         plot: bool,
         /// Also write the run as a rosbag2 MCAP bag into this (new) directory, with the
-        /// topics and rates of a live run (analyse it with `farc_bag`).
+        /// topics and rates of a live run (analyse it with `farc_bag`), streamed as the run
+        /// goes.
         #[arg(long)]
         bag: Option<PathBuf>,
     },
@@ -152,12 +158,15 @@ fn progress(total: usize, quiet: bool, label: &str) -> ProgressBar {
     pb
 }
 
-/// Run one scenario: rows kept, CSV written, metrics over [2, T].
+/// Run one scenario: rows streamed to the CSV file and the bag as they are produced,
+/// metrics over [2, T]. Returns the rows for figures if `keep_rows`, decimated to at most
+/// [`DecimatedRows::DEFAULT_CAPACITY`] (memory does not grow with the duration).
 fn run_case(
     scenario: &Scenario,
     spec: &ControllerSpec,
     csv: Option<&Path>,
     bag: Option<&Path>,
+    keep_rows: bool,
     quiet: bool,
     label: &str,
 ) -> Result<(RunSummary, Vec<Row>, Metrics)> {
@@ -177,7 +186,8 @@ fn run_case(
         }
         None => None,
     };
-    let mut rows = Vec::with_capacity(scenario.periods());
+    let mut rows = keep_rows.then(|| DecimatedRows::new(DecimatedRows::DEFAULT_CAPACITY));
+    let mut seen = 0u64;
     let mut acc = MetricsAcc::new(scenario.arm.n(), 2.0, scenario.duration);
     let mut io_err = None;
     let summary = run_with(scenario, spec, |r| {
@@ -193,9 +203,12 @@ fn run_case(
             bag_err = Some(e);
         }
         acc.add(r);
-        rows.push(r.clone());
-        if rows.len() % 1000 == 0 {
-            pb.set_position(rows.len() as u64);
+        if let Some(d) = rows.as_mut() {
+            d.push(r);
+        }
+        seen += 1;
+        if seen.is_multiple_of(1000) {
+            pb.set_position(seen);
         }
     })?;
     pb.finish_and_clear();
@@ -217,7 +230,11 @@ fn run_case(
             meta.topics.len()
         );
     }
-    Ok((summary, rows, acc.finish()))
+    Ok((
+        summary,
+        rows.map_or_else(Vec::new, DecimatedRows::into_rows),
+        acc.finish(),
+    ))
 }
 
 /// One soak run: a Markdown table, one row per window.
@@ -342,7 +359,15 @@ fn paper(out: &Path, quiet: bool) -> Result<()> {
             let sc = Scenario::paper(sched);
             let csv = out.join(format!("{}_{tag}.csv", named.slug()));
             let label = format!("{} — {}", named.label(), sched.name());
-            let (s, rows, m) = run_case(&sc, &named.spec(None), Some(&csv), None, quiet, &label)?;
+            let (s, rows, m) = run_case(
+                &sc,
+                &named.spec(None),
+                Some(&csv),
+                None,
+                true,
+                quiet,
+                &label,
+            )?;
             print_row(&label, &s, &m);
             results.push((named, tag, rows));
         }
@@ -459,6 +484,7 @@ fn main() -> Result<()> {
                 &controller.spec_for(torque_limit, &sc.arm),
                 Some(&csv),
                 bag.as_deref(),
+                plot,
                 cli.quiet,
                 &label,
             )?;
