@@ -63,6 +63,9 @@ pub struct BagRecorder {
     next_diag_s: f64,
     last_mode: Option<Mode>,
     last_base: Option<[f64; 3]>,
+    /// The 1 kHz messages, filled in place each period (no allocation but the encoder's).
+    state: JointState,
+    command: Float64MultiArray,
     clock: TopicId<Clock>,
     states: TopicId<JointState>,
     commands: TopicId<Float64MultiArray>,
@@ -96,9 +99,18 @@ impl BagRecorder {
             PARAMETER_EVENTS,
             &[QosProfile::from_msgs(&PARAMETER_EVENTS_QOS)],
         )?;
+        let n = scenario.arm.n();
         Ok(BagRecorder {
             w,
-            names: joint_names(scenario.arm.n()),
+            state: JointState {
+                header: Header::new(Time::from_nanos(0), ""),
+                name: joint_names(n),
+                position: vec![0.0; n],
+                velocity: vec![0.0; n],
+                effort: vec![0.0; n],
+            },
+            command: Float64MultiArray::from_data(vec![0.0; n]),
+            names: joint_names(n),
             dt: scenario.dt(),
             k: 0,
             next_diag_s: 0.0,
@@ -138,19 +150,13 @@ impl BagRecorder {
         }
         self.last_mode = Some(row.mode);
         self.w.write(self.clock, log, &Clock { clock: stamp })?;
-        let state = JointState {
-            header: header(""),
-            name: self.names.clone(),
-            position: row.q.clone(),
-            velocity: row.qd.clone(),
-            effort: row.tau.clone(),
-        };
-        self.w.write(self.states, log, &state)?;
-        self.w.write(
-            self.commands,
-            log,
-            &Float64MultiArray::from_data(row.tau.clone()),
-        )?;
+        self.state.header.stamp = stamp;
+        self.state.position.copy_from_slice(&row.q);
+        self.state.velocity.copy_from_slice(&row.qd);
+        self.state.effort.copy_from_slice(&row.tau);
+        self.w.write(self.states, log, &self.state)?;
+        self.command.data.copy_from_slice(&row.tau);
+        self.w.write(self.commands, log, &self.command)?;
         if self.k.is_multiple_of(MONITOR_EVERY) {
             let reference = JointState {
                 header: header(""),
