@@ -89,19 +89,142 @@ pub fn delay_margin(named: Named, schedule: Schedule, max: usize) -> Result<(Opt
     Ok(best)
 }
 
-/// Run the whole study and return the report. `long_s` is the length of the long ground
-/// run (900 s = 15 min in the committed report).
+/// A report in the order it is read: fixed text and jobs that compute their text, run by
+/// [`Plan::run`] on several threads. Each job is independent and deterministic, and the
+/// parts are joined in the order they were added, so the report is byte-identical
+/// whatever the number of threads and whichever job finishes first.
+pub struct Plan<'a> {
+    parts: Vec<Part<'a>>,
+}
+
+type Job<'a> = Task<'a, Result<String>>;
+
+/// A task of [`run_jobs`].
+pub type Task<'a, T> = Box<dyn FnOnce() -> T + Send + 'a>;
+
+enum Part<'a> {
+    Text(String),
+    Job(Job<'a>),
+}
+
+impl<'a> Plan<'a> {
+    pub fn new() -> Self {
+        Plan { parts: Vec::new() }
+    }
+
+    /// Appends fixed text.
+    pub fn text(&mut self, s: impl Into<String>) {
+        self.parts.push(Part::Text(s.into()));
+    }
+
+    /// Appends `s` and a newline.
+    pub fn line(&mut self, s: &str) {
+        self.text(format!("{s}\n"));
+    }
+
+    /// Appends the text a job will compute.
+    pub fn job(&mut self, f: impl FnOnce() -> Result<String> + Send + 'a) {
+        self.parts.push(Part::Job(Box::new(f)));
+    }
+
+    /// Jobs in the plan.
+    pub fn jobs(&self) -> usize {
+        self.parts
+            .iter()
+            .filter(|p| matches!(p, Part::Job(_)))
+            .count()
+    }
+
+    /// Runs the jobs on `threads` threads (1 = in this thread, in order) and joins the
+    /// parts. The first failed job in the plan's order is the error.
+    pub fn run(self, threads: usize) -> Result<String> {
+        let mut texts: Vec<Option<String>> = Vec::with_capacity(self.parts.len());
+        let mut jobs = Vec::new();
+        for part in self.parts {
+            match part {
+                Part::Text(t) => texts.push(Some(t)),
+                Part::Job(j) => {
+                    jobs.push((texts.len(), j));
+                    texts.push(None);
+                }
+            }
+        }
+        let slots: Vec<usize> = jobs.iter().map(|(i, _)| *i).collect();
+        let results = run_jobs(threads, jobs.into_iter().map(|(_, j)| j).collect());
+        for (slot, r) in slots.into_iter().zip(results) {
+            texts[slot] = Some(r?);
+        }
+        Ok(texts
+            .into_iter()
+            .map(|t| t.expect("every part ran"))
+            .collect())
+    }
+}
+
+impl Default for Plan<'_> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Runs independent tasks on `threads` threads (at least 1) from a shared queue, taken in
+/// order; returns their results in the tasks' order, whatever order they finished in.
+/// With one thread (or one task) they run here, one after the other.
+pub fn run_jobs<'a, T: Send>(threads: usize, tasks: Vec<Task<'a, T>>) -> Vec<T> {
+    use std::sync::Mutex;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let threads = threads.max(1).min(tasks.len());
+    if threads <= 1 {
+        return tasks.into_iter().map(|t| t()).collect();
+    }
+    let queue: Vec<Mutex<Option<Task<'a, T>>>> =
+        tasks.into_iter().map(|t| Mutex::new(Some(t))).collect();
+    let results: Vec<Mutex<Option<T>>> = queue.iter().map(|_| Mutex::new(None)).collect();
+    let next = AtomicUsize::new(0);
+    std::thread::scope(|scope| {
+        for _ in 0..threads {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(slot) = queue.get(i) else { break };
+                    let task = slot.lock().expect("task slot").take().expect("taken once");
+                    let r = task();
+                    *results[i].lock().expect("result slot") = Some(r);
+                }
+            });
+        }
+    });
+    results
+        .into_iter()
+        .map(|r| {
+            r.into_inner()
+                .expect("result slot")
+                .expect("every task ran")
+        })
+        .collect()
+}
+
+/// The number of threads to use by default: what the OS says is available.
+pub fn default_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// Run the whole study on one thread and return the report. `long_s` is the length of the
+/// long ground run (900 s = 15 min in the committed report).
 pub fn report(long_s: f64) -> Result<String> {
-    let mut out = String::new();
-    let w = |o: &mut String, s: &str| {
-        let _ = writeln!(o, "{s}");
-    };
-    w(
-        &mut out,
-        "# Results: the paper's simulation, reproduced and tested\n",
-    );
-    w(
-        &mut out,
+    report_with_threads(long_s, 1)
+}
+
+/// [`report`] with its independent cases run on `threads` threads; the same bytes.
+pub fn report_with_threads(long_s: f64, threads: usize) -> Result<String> {
+    plan(long_s).run(threads)
+}
+
+/// The whole study as a [`Plan`].
+pub fn plan(long_s: f64) -> Plan<'static> {
+    let mut p = Plan::new();
+    p.line("# Results: the paper's simulation, reproduced and tested\n");
+    p.line(
         "Produced by `cargo run --release -p closed_loop --bin farc_offline -- study --out docs/results.md` \
          (deterministic: rerunning gives the same numbers). Arm: Table 1; trajectory: Table 2 circle; \
          1 kHz control with zero-order hold, RK4 at 1 ms; metrics over t ∈ [2, 10] s unless stated. \
@@ -112,52 +235,72 @@ pub fn report(long_s: f64) -> Result<String> {
          **Computed torque (true model)** = τ = W(x)⁻¹(q̈_ref + 100 ė + 2500 e − U(x)) with the plant's own U, W \
          (an ideal bound that reads the plant, not a deployable controller).\n",
     );
+    paper_cases_section(&mut p);
+    initial_error_section(&mut p);
+    noise_section(&mut p);
+    long_run_section(&mut p, long_s);
+    delay_section(&mut p);
+    approximation_section(&mut p);
+    robustness_section(&mut p, long_s);
+    recovery_section(&mut p);
+    gravity_section(&mut p);
+    partition_section(&mut p);
+    transfer_section(&mut p);
+    p
+}
 
-    // A. The paper's cases.
-    w(
-        &mut out,
-        "## 1. The paper's cases (start on the reference, no noise, no delay)\n",
-    );
-    w(&mut out, HEADER);
+/// `row` as a job's text.
+fn row_text(label: &str, s: &RunSummary, m: &Metrics) -> String {
+    let mut out = String::new();
+    row(&mut out, label, s, m);
+    out
+}
+
+/// Section 1: the paper's cases.
+fn paper_cases_section(p: &mut Plan) {
+    p.line("## 1. The paper's cases (start on the reference, no noise, no delay)\n");
+    p.line(HEADER);
     for sched in [Schedule::Ground, Schedule::Space] {
         for named in Named::ALL {
-            let (s, m) = measure(&Scenario::paper(sched), &named.spec(None), &[(2.0, 10.0)])?;
-            row(
-                &mut out,
-                &format!("{} — {}", named.label(), sched.name()),
-                &s,
-                &m[0],
-            );
+            p.job(move || {
+                let (s, m) = measure(&Scenario::paper(sched), &named.spec(None), &[(2.0, 10.0)])?;
+                Ok(row_text(
+                    &format!("{} — {}", named.label(), sched.name()),
+                    &s,
+                    &m[0],
+                ))
+            });
         }
     }
     let switch = Schedule::GroundThenSpace { switch_at: 5.0 };
     for named in Named::ALL {
-        let (s, m) = measure(
-            &Scenario::paper(switch),
-            &named.spec(None),
-            &[(2.0, 5.0), (5.0, 10.0)],
-        )?;
-        row(
-            &mut out,
-            &format!("{} — ground part [2, 5) s of switch at 5 s", named.label()),
-            &s,
-            &m[0],
-        );
-        row(
-            &mut out,
-            &format!("{} — orbit part [5, 10) s after the switch", named.label()),
-            &s,
-            &m[1],
-        );
+        p.job(move || {
+            let (s, m) = measure(
+                &Scenario::paper(switch),
+                &named.spec(None),
+                &[(2.0, 5.0), (5.0, 10.0)],
+            )?;
+            let mut out = row_text(
+                &format!("{} — ground part [2, 5) s of switch at 5 s", named.label()),
+                &s,
+                &m[0],
+            );
+            row(
+                &mut out,
+                &format!("{} — orbit part [5, 10) s after the switch", named.label()),
+                &s,
+                &m[1],
+            );
+            Ok(out)
+        });
     }
-    w(&mut out, "");
+    p.line("");
+}
 
-    // B. Initial error with a torque limit.
-    w(
-        &mut out,
-        "## 2. Start 0.1 rad off the reference on each joint\n",
-    );
-    w(&mut out, HEADER);
+/// Section 2: initial error with a torque limit, and anti-windup.
+fn initial_error_section(p: &mut Plan) {
+    p.line("## 2. Start 0.1 rad off the reference on each joint\n");
+    p.line(HEADER);
     for sched in [Schedule::Ground, Schedule::Space] {
         for (named, lim) in [
             (Named::Farc, Some(200.0)),
@@ -165,194 +308,186 @@ pub fn report(long_s: f64) -> Result<String> {
             (Named::FarcPrinted, None),
             (Named::PdEffective, Some(200.0)),
         ] {
-            let mut sc = Scenario::paper(sched);
-            sc.initial_error = vec![0.1, 0.1];
-            let (s, m) = measure(&sc, &named.spec(lim), &[(2.0, 10.0)])?;
-            let lim_s = lim.map_or("no limit".to_string(), |l| format!("|τ| ≤ {l} N·m"));
-            row(
-                &mut out,
-                &format!("{}, {lim_s} — {}", named.label(), sched.name()),
-                &s,
-                &m[0],
-            );
+            p.job(move || {
+                let mut sc = Scenario::paper(sched);
+                sc.initial_error = vec![0.1, 0.1];
+                let (s, m) = measure(&sc, &named.spec(lim), &[(2.0, 10.0)])?;
+                let lim_s = lim.map_or("no limit".to_string(), |l| format!("|τ| ≤ {l} N·m"));
+                Ok(row_text(
+                    &format!("{}, {lim_s} — {}", named.label(), sched.name()),
+                    &s,
+                    &m[0],
+                ))
+            });
         }
     }
-    w(&mut out, "");
+    p.line("");
 
-    w(
-        &mut out,
+    p.line(
         "Anti-windup (`freeze_when_saturated`, default on): the same start with tighter limits.\n",
     );
-    w(
-        &mut out,
+    p.line(
         "| limit (N·m) | model | freeze | task RMS (mm) | task max (mm) | max adaptive estimate |\n|---|---|---|---|---|---|",
     );
     for lim in [200.0, 50.0] {
         for sched in [Schedule::Ground, Schedule::Space] {
             for freeze in [false, true] {
-                let mut p = FarcParams::paper(2);
-                p.torque_limit = vec![lim; 2];
-                p.robustness.freeze_when_saturated = freeze;
-                let mut sc = Scenario::paper(sched);
-                sc.initial_error = vec![0.1, 0.1];
-                let (s, m) = measure(&sc, &ControllerSpec::Farc(Box::new(p)), &[(2.0, 10.0)])?;
-                let _ = writeln!(
-                    out,
-                    "| {lim} | {} | {freeze} | {} | {} | {:.2} |",
-                    sched.name(),
-                    mm(m[0].task_rms),
-                    mm(m[0].task_max),
-                    s.adaptive_max
-                );
+                p.job(move || {
+                    let mut p = FarcParams::paper(2);
+                    p.torque_limit = vec![lim; 2];
+                    p.robustness.freeze_when_saturated = freeze;
+                    let mut sc = Scenario::paper(sched);
+                    sc.initial_error = vec![0.1, 0.1];
+                    let (s, m) = measure(&sc, &ControllerSpec::Farc(Box::new(p)), &[(2.0, 10.0)])?;
+                    Ok(format!(
+                        "| {lim} | {} | {freeze} | {} | {} | {:.2} |\n",
+                        sched.name(),
+                        mm(m[0].task_rms),
+                        mm(m[0].task_max),
+                        s.adaptive_max
+                    ))
+                });
             }
         }
     }
-    w(&mut out, "");
+    p.line("");
+}
 
-    // C. Measurement noise.
-    w(
-        &mut out,
-        "## 3. Measurement noise (σ_q = 1e-4 rad, σ_q̇ = 1e-3 rad/s), 60 s, five seeds\n",
-    );
-    w(
-        &mut out,
+/// The study's measurement noise with `seed`.
+fn study_noise(seed: u64) -> Option<Noise> {
+    Some(Noise {
+        q_std: 1e-4,
+        qd_std: 1e-3,
+        seed,
+    })
+}
+
+/// Section 3: measurement noise.
+fn noise_section(p: &mut Plan) {
+    p.line("## 3. Measurement noise (σ_q = 1e-4 rad, σ_q̇ = 1e-3 rad/s), 60 s, five seeds\n");
+    p.line(
         "| case | seed | task RMS [2, 60] s (mm) | task max (mm) | peak τ1 / τ2 (N·m) | max adaptive estimate | run |\n|---|---|---|---|---|---|---|",
     );
     for sched in [Schedule::Ground, Schedule::Space] {
         for named in [Named::Farc, Named::FarcPrinted] {
             for seed in 0..5 {
-                let mut sc = Scenario::paper(sched);
-                sc.duration = 60.0;
-                sc.noise = Some(Noise {
-                    q_std: 1e-4,
-                    qd_std: 1e-3,
-                    seed,
+                p.job(move || {
+                    let mut sc = Scenario::paper(sched);
+                    sc.duration = 60.0;
+                    sc.noise = study_noise(seed);
+                    let (s, m) = measure(&sc, &named.spec(None), &[(2.0, 60.0)])?;
+                    Ok(format!(
+                        "| {} — {} | {seed} | {} | {} | {:.1} / {:.1} | {:.3} | {} |\n",
+                        named.label(),
+                        sched.name(),
+                        mm(m[0].task_rms),
+                        mm(m[0].task_max),
+                        s.tau_peak[0],
+                        s.tau_peak[1],
+                        s.adaptive_max,
+                        verdict(&s)
+                    ))
                 });
-                let (s, m) = measure(&sc, &named.spec(None), &[(2.0, 60.0)])?;
-                let _ = writeln!(
-                    out,
-                    "| {} — {} | {seed} | {} | {} | {:.1} / {:.1} | {:.3} | {} |",
-                    named.label(),
-                    sched.name(),
-                    mm(m[0].task_rms),
-                    mm(m[0].task_max),
-                    s.tau_peak[0],
-                    s.tau_peak[1],
-                    s.adaptive_max,
-                    verdict(&s)
-                );
             }
         }
     }
-    w(&mut out, "");
+    p.line("");
+}
 
-    // D. Long run.
+/// Section 4: the long ground run.
+fn long_run_section(p: &mut Plan, long_s: f64) {
     let minutes = long_s / 60.0;
-    w(
-        &mut out,
-        &format!("## 4. A {minutes:.0}-minute ground run\n"),
-    );
-    w(
-        &mut out,
+    p.line(&format!("## 4. A {minutes:.0}-minute ground run\n"));
+    p.line(
         "| case | task RMS [2, T] (mm) | task max [2, T] (mm) | task max, last minute (mm) | peak τ1 / τ2 (N·m) | min δ | first t with δ ≤ 0 | max adaptive estimate | run |\n|---|---|---|---|---|---|---|---|---|",
     );
     for named in [Named::Farc, Named::FarcPrinted] {
-        let mut sc = Scenario::paper(Schedule::Ground);
-        sc.duration = long_s;
-        let (s, m) = measure(
-            &sc,
-            &named.spec(None),
-            &[(2.0, long_s), (long_s - 60.0, long_s)],
-        )?;
-        let _ = writeln!(
-            out,
-            "| {} | {} | {} | {} | {:.1} / {:.1} | {:.4} | {} | {:.3} | {} |",
-            named.label(),
-            mm(m[0].task_rms),
-            mm(m[0].task_max),
-            mm(m[1].task_max),
-            s.tau_peak[0],
-            s.tau_peak[1],
-            s.delta_min,
-            s.delta_nonpositive_at
-                .map_or("never".into(), |t| format!("{t:.1} s")),
-            s.adaptive_max,
-            verdict(&s)
-        );
+        p.job(move || {
+            let mut sc = Scenario::paper(Schedule::Ground);
+            sc.duration = long_s;
+            let (s, m) = measure(
+                &sc,
+                &named.spec(None),
+                &[(2.0, long_s), (long_s - 60.0, long_s)],
+            )?;
+            Ok(format!(
+                "| {} | {} | {} | {} | {:.1} / {:.1} | {:.4} | {} | {:.3} | {} |\n",
+                named.label(),
+                mm(m[0].task_rms),
+                mm(m[0].task_max),
+                mm(m[1].task_max),
+                s.tau_peak[0],
+                s.tau_peak[1],
+                s.delta_min,
+                s.delta_nonpositive_at
+                    .map_or("never".into(), |t| format!("{t:.1} s")),
+                s.adaptive_max,
+                verdict(&s)
+            ))
+        });
     }
-    w(&mut out, "");
+    p.line("");
+}
 
-    // E. Delay margins.
-    w(
-        &mut out,
-        "## 5. Transport delay: the largest whole-period delay each controller survives\n",
-    );
-    w(
-        &mut out,
+/// Section 5: delay margins.
+fn delay_section(p: &mut Plan) {
+    p.line("## 5. Transport delay: the largest whole-period delay each controller survives\n");
+    p.line(
         "Delay d = number of 1 ms periods between measurement and use. Survives = no divergence in 10 s and task RMS < 10 mm.\n",
     );
-    w(
-        &mut out,
+    p.line(
         "| controller | ground: largest d (ms) | task RMS there (mm) | orbit: largest d (ms) | task RMS there (mm) |\n|---|---|---|---|---|",
     );
+    let f = |d: Option<usize>| d.map_or("none".into(), |d: usize| d.to_string());
     for named in Named::ALL {
-        let (dg, rg) = delay_margin(named, Schedule::Ground, 15)?;
-        let (ds, rs) = delay_margin(named, Schedule::Space, 15)?;
-        let f = |d: Option<usize>| d.map_or("none".into(), |d| d.to_string());
-        let _ = writeln!(
-            out,
-            "| {} | {} | {} | {} | {} |",
-            named.label(),
-            f(dg),
-            mm(rg),
-            f(ds),
-            mm(rs)
-        );
+        p.text(format!("| {} | ", named.label()));
+        p.job(move || {
+            let (dg, rg) = delay_margin(named, Schedule::Ground, 15)?;
+            Ok(format!("{} | {} | ", f(dg), mm(rg)))
+        });
+        p.job(move || {
+            let (ds, rs) = delay_margin(named, Schedule::Space, 15)?;
+            Ok(format!("{} | {} |\n", f(ds), mm(rs)))
+        });
     }
-    w(&mut out, "");
+    p.line("");
+}
 
-    // F. What the approximator learns, and what carries the tracking.
-    w(
-        &mut out,
-        "## 6. Does the fuzzy approximator learn? What carries the tracking?\n",
-    );
-    w(
-        &mut out,
+/// Section 6: what the approximator learns, and what carries the tracking.
+fn approximation_section(p: &mut Plan) {
+    p.line("## 6. Does the fuzzy approximator learn? What carries the tracking?\n");
+    p.line(
         "RMS over the 10 s run of the estimation errors against the plant's true U(x) and W(x) (ground: W = M⁻¹; orbit: \
          the arm block of M_s⁻¹). A relative error near 1 means the estimate explains nothing.\n",
     );
-    w(
-        &mut out,
+    p.line(
         "| controller — model | RMS ‖U‖ (rad/s²) | RMS ‖Û − U‖ | relative | RMS ‖W‖_F | RMS ‖Ŵ‖_F | RMS ‖Ŵ − W‖_F | relative |\n|---|---|---|---|---|---|---|---|",
     );
     for sched in [Schedule::Ground, Schedule::Space] {
         for named in [Named::Farc, Named::FarcPrinted] {
-            let mut sc = Scenario::paper(sched);
-            sc.analyze_approximation = true;
-            let (s, _) = measure(&sc, &named.spec(None), &[])?;
-            let a = s.approx.unwrap_or_default();
-            let _ = writeln!(
-                out,
-                "| {} — {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2e} | {:.3} | {:.3} |",
-                named.label(),
-                sched.name(),
-                a.u_rms,
-                a.u_err_rms,
-                a.u_err_rms / a.u_rms,
-                a.w_rms,
-                a.w_hat_rms,
-                a.w_err_rms,
-                a.w_err_rms / a.w_rms
-            );
+            p.job(move || {
+                let mut sc = Scenario::paper(sched);
+                sc.analyze_approximation = true;
+                let (s, _) = measure(&sc, &named.spec(None), &[])?;
+                let a = s.approx.unwrap_or_default();
+                Ok(format!(
+                    "| {} — {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2e} | {:.3} | {:.3} |\n",
+                    named.label(),
+                    sched.name(),
+                    a.u_rms,
+                    a.u_err_rms,
+                    a.u_err_rms / a.u_rms,
+                    a.w_rms,
+                    a.w_hat_rms,
+                    a.w_err_rms,
+                    a.w_err_rms / a.w_rms
+                ))
+            });
         }
     }
-    w(&mut out, "");
-    w(
-        &mut out,
-        "### Ablation: what each term of the law contributes (task RMS over [2, 10] s, mm)\n",
-    );
-    w(
-        &mut out,
+    p.line("");
+    p.line("### Ablation: what each term of the law contributes (task RMS over [2, 10] s, mm)\n");
+    p.line(
         "| variant | ground | orbit | ground, 2 ms delay | orbit, 2 ms delay |\n|---|---|---|---|---|",
     );
     let variants: Vec<(&str, ControllerSpec)> = vec![
@@ -384,39 +519,44 @@ pub fn report(long_s: f64) -> Result<String> {
             Named::PdEffective.spec(None),
         ),
     ];
-    for (label, spec) in &variants {
-        let mut cells = Vec::new();
-        for (sched, d) in [
+    for (label, spec) in variants {
+        p.text(format!("| {label} | "));
+        let cases = [
             (Schedule::Ground, 0),
             (Schedule::Space, 0),
             (Schedule::Ground, 2),
             (Schedule::Space, 2),
-        ] {
-            let mut sc = Scenario::paper(sched);
-            sc.delay_periods = d;
-            let (s, m) = measure(&sc, spec, &[(2.0, 10.0)])?;
-            cells.push(if s.diverged.is_some() {
-                "diverged".to_string()
-            } else {
-                mm(m[0].task_rms)
+        ];
+        for (k, (sched, d)) in cases.into_iter().enumerate() {
+            let spec = spec.clone();
+            p.job(move || {
+                let mut sc = Scenario::paper(sched);
+                sc.delay_periods = d;
+                let (s, m) = measure(&sc, &spec, &[(2.0, 10.0)])?;
+                let cell = if s.diverged.is_some() {
+                    "diverged".to_string()
+                } else {
+                    mm(m[0].task_rms)
+                };
+                Ok(if k + 1 < cases.len() {
+                    format!("{cell} | ")
+                } else {
+                    format!("{cell} |\n")
+                })
             });
         }
-        let _ = writeln!(out, "| {label} | {} |", cells.join(" | "));
     }
-    w(&mut out, "");
+    p.line("");
+}
 
-    // G. Which robustness change buys what.
-    w(
-        &mut out,
-        "## 7. Robustness ablation: each departure from the printed law on its own\n",
-    );
-    w(
-        &mut out,
+/// Section 7: which robustness change buys what.
+fn robustness_section(p: &mut Plan, long_s: f64) {
+    p.line("## 7. Robustness ablation: each departure from the printed law on its own\n");
+    p.line(
         "Noise: σ_q = 1e-4 rad, σ_q̇ = 1e-3 rad/s, 60 s on the ground, seeds 0–4 (failed = diverged or peak |τ| > 1 kN·m). \
          Long run: the ground run of section 4. Delay: largest survived delay as in section 5.\n",
     );
-    w(
-        &mut out,
+    p.line(
         "| variant | noise seeds failed | long run: first δ ≤ 0 | long run: peak τ1 / τ2 (N·m) | delay ground / orbit (ms) | task RMS ground / orbit (mm) |\n|---|---|---|---|---|---|",
     );
     let printed = FarcParams::paper_as_printed(2);
@@ -458,31 +598,42 @@ pub fn report(long_s: f64) -> Result<String> {
         ),
         ("bounded default (Eqs. B3–B8)", FarcParams::paper(2)),
     ];
-    for (label, params) in &ablations {
-        let spec = ControllerSpec::Farc(Box::new(params.clone()));
-        let mut failed = 0;
-        for seed in 0..5 {
-            let mut sc = Scenario::paper(Schedule::Ground);
-            sc.duration = 60.0;
-            sc.noise = Some(Noise {
-                q_std: 1e-4,
-                qd_std: 1e-3,
-                seed,
-            });
-            let (s, _) = measure(&sc, &spec, &[])?;
-            if s.diverged.is_some() || s.tau_peak.iter().any(|t| *t > 1e3) {
-                failed += 1;
+    for (label, params) in ablations {
+        let spec = ControllerSpec::Farc(Box::new(params));
+        p.text(format!("| {label} | "));
+        let s1 = spec.clone();
+        p.job(move || {
+            let mut failed = 0;
+            for seed in 0..5 {
+                let mut sc = Scenario::paper(Schedule::Ground);
+                sc.duration = 60.0;
+                sc.noise = study_noise(seed);
+                let (s, _) = measure(&sc, &s1, &[])?;
+                if s.diverged.is_some() || s.tau_peak.iter().any(|t| *t > 1e3) {
+                    failed += 1;
+                }
             }
-        }
-        let mut sc = Scenario::paper(Schedule::Ground);
-        sc.duration = long_s;
-        let (long, _) = measure(&sc, &spec, &[])?;
-        let margin = |sched: Schedule| -> Result<String> {
+            Ok(format!("{failed} / 5 | "))
+        });
+        let s2 = spec.clone();
+        p.job(move || {
+            let mut sc = Scenario::paper(Schedule::Ground);
+            sc.duration = long_s;
+            let (long, _) = measure(&sc, &s2, &[])?;
+            Ok(format!(
+                "{} | {:.1} / {:.1} | ",
+                long.delta_nonpositive_at
+                    .map_or("never".into(), |t| format!("{t:.1} s")),
+                long.tau_peak[0],
+                long.tau_peak[1],
+            ))
+        });
+        let margin = |sched: Schedule, spec: &ControllerSpec| -> Result<String> {
             let mut best = "none".to_string();
             for d in 0..=8 {
                 let mut sc = Scenario::paper(sched);
                 sc.delay_periods = d;
-                let (s, m) = measure(&sc, &spec, &[(2.0, 10.0)])?;
+                let (s, m) = measure(&sc, spec, &[(2.0, 10.0)])?;
                 if s.diverged.is_some() || m[0].task_rms.is_nan() || m[0].task_rms >= 0.01 {
                     break;
                 }
@@ -490,83 +641,93 @@ pub fn report(long_s: f64) -> Result<String> {
             }
             Ok(best)
         };
-        let (_, mg) = measure(&Scenario::paper(Schedule::Ground), &spec, &[(2.0, 10.0)])?;
-        let (_, ms) = measure(&Scenario::paper(Schedule::Space), &spec, &[(2.0, 10.0)])?;
-        let _ = writeln!(
-            out,
-            "| {label} | {failed} / 5 | {} | {:.1} / {:.1} | {} / {} | {} / {} |",
-            long.delta_nonpositive_at
-                .map_or("never".into(), |t| format!("{t:.1} s")),
-            long.tau_peak[0],
-            long.tau_peak[1],
-            margin(Schedule::Ground)?,
-            margin(Schedule::Space)?,
-            mm(mg[0].task_rms),
-            mm(ms[0].task_rms),
-        );
+        let s3 = spec.clone();
+        p.job(move || {
+            Ok(format!(
+                "{} / {} | ",
+                margin(Schedule::Ground, &s3)?,
+                margin(Schedule::Space, &s3)?
+            ))
+        });
+        p.job(move || {
+            let (_, mg) = measure(&Scenario::paper(Schedule::Ground), &spec, &[(2.0, 10.0)])?;
+            let (_, ms) = measure(&Scenario::paper(Schedule::Space), &spec, &[(2.0, 10.0)])?;
+            Ok(format!(
+                "{} / {} |\n",
+                mm(mg[0].task_rms),
+                mm(ms[0].task_rms)
+            ))
+        });
     }
-    w(&mut out, "");
-    recovery_section(&mut out)?;
-    gravity_section(&mut out)?;
-    partition_section(&mut out)?;
-    transfer_section(&mut out)?;
-    Ok(out)
+    p.line("");
 }
 
 /// Section 12: trajectories the parameters were not chosen for.
-fn transfer_section(out: &mut String) -> Result<()> {
-    let _ = writeln!(
-        out,
+fn transfer_section(p: &mut Plan) {
+    p.line(
         "## 12. Other trajectories (same parameters; 10 s, start on the reference, task RMS over [2, 10] s, mm)\n\n\
          Figure-eight: a 1:2 Lissajous figure in joint space, q1 = −1.0 + 0.5 sin t, q2 = 1.8 + 0.4 sin 2t \
          [rad] (q̇2 up to 0.8 rad/s). Waypoints: a C¹ cubic spline through \
          q = (−0.96, 1.92), (−0.3, 1.2), (0.4, 1.6), (−0.5, 2.4), (−1.4, 1.0), (−0.96, 1.92) rad at \
          t = 0, 2, …, 10 s (sweeps q1 over 1.8 rad and q2 over 1.4 rad, outside the circle's range).\n\n\
          | trajectory — model | FARC (default) | peak τ1 / τ2 (N·m) | FARC (as printed) | PD kp=25000 kd=500 | PD + gravity (paper) | Computed torque (true model) |\n\
-         |---|---|---|---|---|---|---|"
+         |---|---|---|---|---|---|---|",
     );
     let (eight, waypoints) = (crate::cases::figure_eight(), crate::cases::waypoints());
     for (name, tr) in [("figure-eight", eight), ("waypoints", waypoints)] {
         for sched in [Schedule::Ground, Schedule::Space] {
-            let mut sc = Scenario::paper(sched);
-            sc.trajectory = tr.clone();
-            let mut cells = Vec::new();
-            let mut peak = String::new();
-            for named in [
-                Named::Farc,
-                Named::FarcPrinted,
-                Named::PdEffective,
-                Named::Pd,
-                Named::ComputedTorque,
-            ] {
-                let (s, m) = measure(&sc, &named.spec(None), &[(2.0, 10.0)])?;
-                cells.push(if s.diverged.is_some() {
-                    "diverged".to_string()
-                } else {
-                    mm(m[0].task_rms)
-                });
-                if named == Named::Farc {
-                    peak = format!("{:.1} / {:.1}", s.tau_peak[0], s.tau_peak[1]);
-                }
-            }
-            let _ = writeln!(
-                out,
-                "| {name} — {} | {} | {peak} | {} |",
-                sched.name(),
-                cells[0],
-                cells[1..].join(" | ")
-            );
+            let tr = tr.clone();
+            p.job(move || transfer_row(name, tr, sched));
         }
     }
-    let _ = writeln!(out);
-    Ok(())
+    p.line("");
+}
+
+/// One row of section 12.
+fn transfer_row(name: &str, tr: TrajectoryConfig, sched: Schedule) -> Result<String> {
+    let mut sc = Scenario::paper(sched);
+    sc.trajectory = tr;
+    let mut cells = Vec::new();
+    let mut peak = String::new();
+    for named in [
+        Named::Farc,
+        Named::FarcPrinted,
+        Named::PdEffective,
+        Named::Pd,
+        Named::ComputedTorque,
+    ] {
+        let (s, m) = measure(&sc, &named.spec(None), &[(2.0, 10.0)])?;
+        cells.push(if s.diverged.is_some() {
+            "diverged".to_string()
+        } else {
+            mm(m[0].task_rms)
+        });
+        if named == Named::Farc {
+            peak = format!("{:.1} / {:.1}", s.tau_peak[0], s.tau_peak[1]);
+        }
+    }
+    Ok(format!(
+        "| {name} — {} | {} | {peak} | {} |\n",
+        sched.name(),
+        cells[0],
+        cells[1..].join(" | ")
+    ))
 }
 
 /// Section 11: how well can a fuzzy basis represent the true U(x), W(x) along the circle
 /// at all? Best least-squares fit of its consequents (what an ideal adaptation could reach),
 /// as a relative RMS residual, for Table 2's partition and for partitions fitted to the
 /// circle's range of q (q1 in [-1.55, -0.76], q2 in [1.91, 2.58] rad, |qd| < 0.6 rad/s).
-fn partition_section(out: &mut String) -> Result<()> {
+fn partition_section(p: &mut Plan) {
+    p.job(|| {
+        let mut out = String::new();
+        partition_text(&mut out)?;
+        Ok(out)
+    });
+}
+
+/// Section 11's text (one job: no closed loop, a few least-squares fits).
+fn partition_text(out: &mut String) -> Result<()> {
     use farc_controller::trajectory::{RefSample, Trajectory};
     use farc_controller::{FuzzyBasis, FuzzyConfig, GaussianSet};
     use nalgebra::DMatrix;
@@ -672,68 +833,65 @@ fn partition_section(out: &mut String) -> Result<()> {
 
 /// Section 9: other gravities on the ground model; the paper's PD with the arm's gravity
 /// term (`Named::spec_for`) and with Earth's.
-fn gravity_section(out: &mut String) -> Result<()> {
-    let _ = writeln!(
-        out,
+fn gravity_section(p: &mut Plan) {
+    p.line(
         "## 9. Other gravities and a heavier arm (the paper's 10 s case)\n\n\
          Ground model, Table 1 arm, other gravities:\n\n\
          | gravity (m/s²) | FARC (default) task RMS (mm) | peak τ1 / τ2 (N·m) | PD + the arm's gravity term (mm) | \
-         PD + Earth's gravity term (mm) |\n|---|---|---|---|---|"
+         PD + Earth's gravity term (mm) |\n|---|---|---|---|---|",
     );
     for (name, g) in [("Earth", 9.81), ("Mars", 3.71), ("Moon", 1.62)] {
-        let mut sc = Scenario::paper(Schedule::Ground);
-        sc.arm.gravity = [0.0, -g];
-        let (s, m) = measure(&sc, &Named::Farc.spec(None), &[(2.0, 10.0)])?;
-        let (_, pd) = measure(&sc, &Named::Pd.spec_for(None, &sc.arm), &[(2.0, 10.0)])?;
-        let (_, pd_earth) = measure(&sc, &Named::Pd.spec(None), &[(2.0, 10.0)])?;
-        let _ = writeln!(
-            out,
-            "| {name} {g} | {} | {:.1} / {:.1} | {} | {} |",
-            mm(m[0].task_rms),
-            s.tau_peak[0],
-            s.tau_peak[1],
-            mm(pd[0].task_rms),
-            mm(pd_earth[0].task_rms)
-        );
+        p.job(move || {
+            let mut sc = Scenario::paper(Schedule::Ground);
+            sc.arm.gravity = [0.0, -g];
+            let (s, m) = measure(&sc, &Named::Farc.spec(None), &[(2.0, 10.0)])?;
+            let (_, pd) = measure(&sc, &Named::Pd.spec_for(None, &sc.arm), &[(2.0, 10.0)])?;
+            let (_, pd_earth) = measure(&sc, &Named::Pd.spec(None), &[(2.0, 10.0)])?;
+            Ok(format!(
+                "| {name} {g} | {} | {:.1} / {:.1} | {} | {} |\n",
+                mm(m[0].task_rms),
+                s.tau_peak[0],
+                s.tau_peak[1],
+                mm(pd[0].task_rms),
+                mm(pd_earth[0].task_rms)
+            ))
+        });
     }
-    let _ = writeln!(
-        out,
+    p.line(
         "\nA second link 50 % heavier (mass 3 → 4.5 kg, inertia 0.25 → 0.375 kg·m²), same controllers and \
          parameters (FARC is model-free; the PD's gravity term is the arm's):\n\n\
          | model | FARC (default) task RMS (mm) | peak τ1 / τ2 (N·m) | PD + the arm's gravity term (mm) | \
-         Table 1 arm, FARC (mm) |\n|---|---|---|---|---|"
+         Table 1 arm, FARC (mm) |\n|---|---|---|---|---|",
     );
     for sched in [Schedule::Ground, Schedule::Space] {
-        let mut sc = Scenario::paper(sched);
-        sc.arm.links[1].mass *= 1.5;
-        sc.arm.links[1].inertia *= 1.5;
-        let (s, m) = measure(&sc, &Named::Farc.spec(None), &[(2.0, 10.0)])?;
-        let (_, pd) = measure(&sc, &Named::Pd.spec_for(None, &sc.arm), &[(2.0, 10.0)])?;
-        let (_, base) = measure(
-            &Scenario::paper(sched),
-            &Named::Farc.spec(None),
-            &[(2.0, 10.0)],
-        )?;
-        let _ = writeln!(
-            out,
-            "| {} | {} | {:.1} / {:.1} | {} | {} |",
-            sched.name(),
-            mm(m[0].task_rms),
-            s.tau_peak[0],
-            s.tau_peak[1],
-            mm(pd[0].task_rms),
-            mm(base[0].task_rms)
-        );
+        p.job(move || {
+            let mut sc = Scenario::paper(sched);
+            sc.arm.links[1].mass *= 1.5;
+            sc.arm.links[1].inertia *= 1.5;
+            let (s, m) = measure(&sc, &Named::Farc.spec(None), &[(2.0, 10.0)])?;
+            let (_, pd) = measure(&sc, &Named::Pd.spec_for(None, &sc.arm), &[(2.0, 10.0)])?;
+            let (_, base) = measure(
+                &Scenario::paper(sched),
+                &Named::Farc.spec(None),
+                &[(2.0, 10.0)],
+            )?;
+            Ok(format!(
+                "| {} | {} | {:.1} / {:.1} | {} | {} |\n",
+                sched.name(),
+                mm(m[0].task_rms),
+                s.tau_peak[0],
+                s.tau_peak[1],
+                mm(pd[0].task_rms),
+                mm(base[0].task_rms)
+            ))
+        });
     }
-    let _ = writeln!(out);
-    Ok(())
+    p.line("");
 }
 
 /// Section 8: the disturbances of the live loop, injected offline.
-fn recovery_section(out: &mut String) -> Result<()> {
-    use crate::runner::{Row, run_with};
-    let _ = writeln!(
-        out,
+fn recovery_section(p: &mut Plan) {
+    p.line(
         "## 8. Recovery from what the live loop meets\n\n\
          Injected at t_d = 21.3 s (a moving start: at 0 s, from q = [0, 1] rad, q̇ = [2, −2] rad/s), \
          study noise (seed 1), |τ| ≤ 200 N·m. After = [t_d + 2, t_d + 6] s. Gap: the controller keeps \
@@ -742,8 +900,21 @@ fn recovery_section(out: &mut String) -> Result<()> {
          `closed_loop/tests/bounded.rs`.\n\n\
          | controller | model | disturbance | at limit in [t_d, t_d + 2] (%) | at limit after (%) | \
          task RMS after (mm) | undisturbed (mm) | min δ after | max ε̂ after | max θ_w after | run |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|"
+         |---|---|---|---|---|---|---|---|---|---|---|",
     );
+    for named in [Named::Farc, Named::FarcClipped] {
+        for sched in [Schedule::Ground, Schedule::Space] {
+            for what in DisturbanceCase::ALL {
+                p.job(move || recovery_row(named, sched, what));
+            }
+        }
+    }
+    p.line("");
+}
+
+/// One row of section 8.
+fn recovery_row(named: Named, sched: Schedule, what: DisturbanceCase) -> Result<String> {
+    use crate::runner::{Row, run_with};
     struct W {
         from: f64,
         to: f64,
@@ -788,52 +959,152 @@ fn recovery_section(out: &mut String) -> Result<()> {
         }
     }
     let t_d = 21.3;
-    for named in [Named::Farc, Named::FarcClipped] {
-        for sched in [Schedule::Ground, Schedule::Space] {
-            for what in DisturbanceCase::ALL {
-                let mut sc = Scenario::paper(sched);
-                sc.duration = t_d + 6.0;
-                sc.noise = Some(Noise {
-                    q_std: 1e-4,
-                    qd_std: 1e-3,
-                    seed: 1,
-                });
-                let clean = sc.clone();
-                let from = what.apply(&mut sc, t_d);
-                let spec = named.spec(Some(200.0));
-                let mut during = W::new(from, from + 2.0);
-                let mut after = W::new(from + 2.0, from + 6.0);
-                let s = run_with(&sc, &spec, |r| {
-                    during.add(r);
-                    after.add(r);
-                })?;
-                let mut base = W::new(from + 2.0, from + 6.0);
-                run_with(&clean, &spec, |r| base.add(r))?;
-                let _ = writeln!(
-                    out,
-                    "| {} | {} | {} | {:.1} | {:.2} | {} | {} | {:.4} | {:.3} | {:.2} | {} |",
-                    named.label(),
-                    sched.name(),
-                    what.name(),
-                    during.pct(),
-                    after.pct(),
-                    mm(after.rms()),
-                    mm(base.rms()),
-                    after.delta,
-                    after.eps,
-                    after.thw,
-                    verdict(&s)
-                );
-            }
-        }
-    }
-    let _ = writeln!(out);
-    Ok(())
+    let mut sc = Scenario::paper(sched);
+    sc.duration = t_d + 6.0;
+    sc.noise = Some(Noise {
+        q_std: 1e-4,
+        qd_std: 1e-3,
+        seed: 1,
+    });
+    let clean = sc.clone();
+    let from = what.apply(&mut sc, t_d);
+    let spec = named.spec(Some(200.0));
+    let mut during = W::new(from, from + 2.0);
+    let mut after = W::new(from + 2.0, from + 6.0);
+    let s = run_with(&sc, &spec, |r| {
+        during.add(r);
+        after.add(r);
+    })?;
+    let mut base = W::new(from + 2.0, from + 6.0);
+    run_with(&clean, &spec, |r| base.add(r))?;
+    Ok(format!(
+        "| {} | {} | {} | {:.1} | {:.2} | {} | {} | {:.4} | {:.3} | {:.2} | {} |\n",
+        named.label(),
+        sched.name(),
+        what.name(),
+        during.pct(),
+        after.pct(),
+        mm(after.rms()),
+        mm(base.rms()),
+        after.delta,
+        after.eps,
+        after.thw,
+        verdict(&s)
+    ))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The results come back in the tasks' order, not the order they finished in: task 0
+    /// cannot finish before task 1 has (it waits for task 1's message), so on two threads
+    /// they finish out of order; every task runs exactly once.
+    #[test]
+    fn run_jobs_returns_results_in_task_order_whatever_order_they_finish_in() {
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        use std::sync::mpsc;
+        let (tx, rx) = mpsc::channel::<()>();
+        let rx = std::sync::Mutex::new(rx);
+        let finished = std::sync::Mutex::new(Vec::new());
+        let runs = AtomicUsize::new(0);
+        let mut tasks: Vec<Task<usize>> = Vec::new();
+        let (rx, finished, runs) = (&rx, &finished, &runs);
+        tasks.push(Box::new(move || {
+            rx.lock().unwrap().recv().unwrap();
+            runs.fetch_add(1, Ordering::SeqCst);
+            finished.lock().unwrap().push(0);
+            0
+        }));
+        tasks.push(Box::new(move || {
+            runs.fetch_add(1, Ordering::SeqCst);
+            finished.lock().unwrap().push(1);
+            tx.send(()).unwrap();
+            1
+        }));
+        for k in 2..20 {
+            tasks.push(Box::new(move || {
+                runs.fetch_add(1, Ordering::SeqCst);
+                k * 10
+            }));
+        }
+        let out = run_jobs(2, tasks);
+        let expected: Vec<usize> = [0, 1].into_iter().chain((2..20).map(|k| k * 10)).collect();
+        assert_eq!(out, expected);
+        assert_eq!(runs.load(Ordering::SeqCst), 20);
+        assert_eq!(
+            *finished.lock().unwrap(),
+            vec![1, 0],
+            "task 1 finished first"
+        );
+        // More threads than tasks, and one thread, give the same.
+        let same = |threads| {
+            run_jobs(
+                threads,
+                (0..5).map(|k| Box::new(move || k) as Task<i32>).collect(),
+            )
+        };
+        assert_eq!(same(8), vec![0, 1, 2, 3, 4]);
+        assert_eq!(same(1), vec![0, 1, 2, 3, 4]);
+    }
+
+    /// A plan's text is its parts in the order they were added, whatever the threads; the
+    /// first failing job in that order is the error.
+    #[test]
+    fn a_plan_joins_its_parts_in_order_and_reports_the_first_failure() {
+        let plan = |fail: bool| {
+            let mut p = Plan::new();
+            p.line("# title");
+            for k in 0..6 {
+                p.text(format!("| {k} | "));
+                p.job(move || {
+                    if fail && (k == 2 || k == 4) {
+                        anyhow::bail!("job {k} failed");
+                    }
+                    Ok(format!("{} |\n", k * k))
+                });
+            }
+            p
+        };
+        assert_eq!(plan(false).jobs(), 6);
+        let text = "# title\n| 0 | 0 |\n| 1 | 1 |\n| 2 | 4 |\n| 3 | 9 |\n| 4 | 16 |\n| 5 | 25 |\n";
+        for threads in [1, 2, 4] {
+            assert_eq!(plan(false).run(threads).unwrap(), text);
+            let err = plan(true).run(threads).unwrap_err();
+            assert_eq!(err.to_string(), "job 2 failed");
+        }
+    }
+
+    /// Study sections run on several threads give the bytes the sequential run gives (a
+    /// subset of the study: sections 1, 9 and 12, 27 jobs of real closed-loop runs; the
+    /// whole study was compared by hand, BENCHMARKS.md).
+    #[test]
+    fn study_sections_on_several_threads_are_byte_identical_to_the_sequential_run() {
+        let plan = || {
+            let mut p = Plan::new();
+            paper_cases_section(&mut p);
+            gravity_section(&mut p);
+            transfer_section(&mut p);
+            p
+        };
+        assert_eq!(plan().jobs(), 18 + 5 + 4);
+        let sequential = plan().run(1).unwrap();
+        assert!(
+            sequential.contains("| FARC (default) — ground | 1.2547 |"),
+            "{sequential}"
+        );
+        assert!(
+            sequential.contains("| figure-eight — space |"),
+            "{sequential}"
+        );
+        for threads in [2, 3] {
+            assert_eq!(
+                plan().run(threads).unwrap(),
+                sequential,
+                "{threads} threads"
+            );
+        }
+    }
 
     #[test]
     fn rerunning_the_study_keeps_the_marked_sections_and_replaces_the_rest() {

@@ -197,3 +197,41 @@ fn streamed_run_csv_is_byte_identical_to_writing_the_collected_rows() {
     );
     assert!(out.join("s.png").exists());
 }
+
+/// `soak` runs its seeds on `--jobs` threads and prints them in the order given, the same
+/// bytes whatever the number; `--jobs 0` is refused.
+#[test]
+fn soak_prints_the_same_whatever_the_jobs() {
+    let soak = |jobs: &str| {
+        let o = bin()
+            .args([
+                "soak",
+                "--duration",
+                "2",
+                "--window",
+                "1",
+                "--seeds",
+                "3,1,2",
+            ])
+            .args(["--jobs", jobs])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8(o.stdout).unwrap()
+    };
+    let one = soak("1");
+    assert_eq!(soak("3"), one);
+    let (a, b, c) = (
+        one.find("seed 3").unwrap(),
+        one.find("seed 1").unwrap(),
+        one.find("seed 2").unwrap(),
+    );
+    assert!(a < b && b < c, "{one}");
+    let zero = bin()
+        .args(["study", "--jobs", "0", "--out"])
+        .arg(tmp("jobs0").join("r.md"))
+        .output()
+        .unwrap();
+    assert!(!zero.status.success());
+    assert!(String::from_utf8(zero.stderr).unwrap().contains("--jobs"));
+}

@@ -18,6 +18,7 @@ use closed_loop::plots;
 use closed_loop::runner::{
     ControllerSpec, DecimatedRows, Noise, Row, RunSummary, Scenario, Schedule, run_with,
 };
+use closed_loop::study::{Task, default_threads, run_jobs};
 use closed_loop::{Metrics, MetricsAcc};
 use indicatif::{ProgressBar, ProgressStyle};
 use plant_sim::ArmParams;
@@ -109,7 +110,8 @@ enum Command {
     },
     /// Long runs with noise: per window the tracking, the peak torque, the time at the
     /// torque limit and every adaptive norm (a Markdown table per seed; rows are streamed,
-    /// memory does not grow with the duration). Seeds run in parallel.
+    /// memory does not grow with the duration). Seeds run in parallel (--jobs), printed in
+    /// the order given.
     Soak {
         #[arg(long, value_enum, default_value = "farc")]
         controller: Named,
@@ -133,6 +135,9 @@ enum Command {
         /// Per-joint torque limit [N m].
         #[arg(long, default_value_t = 200.0)]
         torque_limit: f64,
+        /// Seeds run at once (default: the available cores; 1 = one after the other).
+        #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+        jobs: Option<u16>,
     },
     /// Every measured case of the reproduction, as a Markdown report.
     Study {
@@ -141,6 +146,10 @@ enum Command {
         /// Length of the long ground run [s].
         #[arg(long, default_value_t = 900.0)]
         long: f64,
+        /// Cases run at once (default: the available cores; 1 = one after the other). The
+        /// report is byte-identical whatever the number.
+        #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+        jobs: Option<u16>,
     },
 }
 
@@ -508,6 +517,7 @@ fn main() -> Result<()> {
             noise_q,
             noise_qd,
             torque_limit,
+            jobs,
         } => {
             let schedule = match model {
                 Model::Ground => Schedule::Ground,
@@ -520,28 +530,23 @@ fn main() -> Result<()> {
                 "window and duration must be > 0"
             );
             let spec = controller.spec(Some(torque_limit));
-            let results: Vec<Result<String>> = std::thread::scope(|scope| {
-                let handles: Vec<_> = seeds
-                    .iter()
-                    .map(|&seed| {
-                        let spec = &spec;
-                        scope.spawn(move || {
-                            let mut sc = Scenario::paper(schedule);
-                            sc.duration = duration;
-                            sc.noise = Some(Noise {
-                                q_std: noise_q,
-                                qd_std: noise_qd,
-                                seed,
-                            });
-                            soak(&sc, spec, window, torque_limit, seed)
-                        })
-                    })
-                    .collect();
-                handles
-                    .into_iter()
-                    .map(|h| h.join().expect("soak thread"))
-                    .collect()
-            });
+            let spec = &spec;
+            let tasks: Vec<Task<Result<String>>> = seeds
+                .iter()
+                .map(|&seed| {
+                    Box::new(move || {
+                        let mut sc = Scenario::paper(schedule);
+                        sc.duration = duration;
+                        sc.noise = Some(Noise {
+                            q_std: noise_q,
+                            qd_std: noise_qd,
+                            seed,
+                        });
+                        soak(&sc, spec, window, torque_limit, seed)
+                    }) as Task<Result<String>>
+                })
+                .collect();
+            let results = run_jobs(jobs.map_or_else(default_threads, usize::from), tasks);
             println!(
                 "{} — {}, {:.0} s, noise {noise_q} rad / {noise_qd} rad/s, |tau| <= {torque_limit} N m\n",
                 controller.label(),
@@ -553,8 +558,9 @@ fn main() -> Result<()> {
             }
             Ok(())
         }
-        Command::Study { out, long } => {
-            let mut report = closed_loop::study::report(long)?;
+        Command::Study { out, long, jobs } => {
+            let threads = jobs.map_or_else(default_threads, usize::from);
+            let mut report = closed_loop::study::report_with_threads(long, threads)?;
             if let Some(dir) = out.parent() {
                 std::fs::create_dir_all(dir)?;
             }
