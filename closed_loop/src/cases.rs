@@ -3,7 +3,9 @@
 
 use farc_controller::pd::GravityLink;
 use farc_controller::trajectory::{JointSinusoid, Sampled};
-use farc_controller::{FarcParams, GravityModel, PdParams, Robustness, TrajectoryConfig};
+use farc_controller::{
+    FarcParams, FuzzyConfig, GravityModel, PdParams, Robustness, TrajectoryConfig,
+};
 use plant_sim::ArmParams;
 use serde::{Deserialize, Serialize};
 
@@ -98,9 +100,13 @@ impl Named {
     /// [`Named::spec`] for a given arm: the paper's PD then compensates the gravity of that
     /// arm (its links and its configured gravity, in the base frame at its mount attitude)
     /// instead of Table 1's arm under 9.81 m/s^2. The other controllers are model-free and
-    /// unchanged.
+    /// unchanged, except that for an arm of `n != 2` joints every controller is sized for
+    /// `n` ([`for_joints`]: per-joint gains and limits repeated, the fuzzy sets of joint 2
+    /// on every further joint; FARC's default is then `FarcParams::paper(n)`, with
+    /// 3^(2n) rules: 729 for three joints).
     pub fn spec_for(self, torque_limit: Option<f64>, arm: &ArmParams) -> ControllerSpec {
-        match (self, self.spec(torque_limit)) {
+        let spec = for_joints(self.spec(torque_limit), arm.n());
+        match (self, spec) {
             (Named::Pd, ControllerSpec::Pd(mut p)) => {
                 p.gravity_model = pd_gravity_model(arm);
                 let n = arm.n();
@@ -114,6 +120,76 @@ impl Named {
             (_, spec) => spec,
         }
     }
+}
+
+/// `spec` (sized for two joints) for `n` joints: per-joint values repeat the last joint's,
+/// and FARC's fuzzy partition gives each further joint the sets of joint 2 (on its angle
+/// and on its rate), so `FarcParams::paper(2)` becomes `FarcParams::paper(n)`. Specs
+/// already of `n` joints, and computed torque (per-joint scalars), are returned as they
+/// are.
+pub fn for_joints(spec: ControllerSpec, n: usize) -> ControllerSpec {
+    let grow = |v: &[f64]| -> Vec<f64> {
+        (0..n)
+            .map(|i| v[i.min(v.len().saturating_sub(1))])
+            .collect()
+    };
+    match spec {
+        ControllerSpec::Farc(p) if p.n() != n && n > 0 => {
+            let m = p.n();
+            let fuzzy = |c: &FuzzyConfig| -> FuzzyConfig {
+                // Input k of m joints is angle (k < m) or rate (k >= m) of joint k % m.
+                let mut inputs = Vec::new();
+                let mut sets = Vec::new();
+                for kind in 0..2 {
+                    for j in 0..n {
+                        let from = kind * m + j.min(m - 1);
+                        if let Some(pos) = c.inputs.iter().position(|&k| k == from) {
+                            inputs.push(kind * n + j);
+                            sets.push(c.sets[pos].clone());
+                        }
+                    }
+                }
+                FuzzyConfig { inputs, sets }
+            };
+            ControllerSpec::Farc(Box::new(FarcParams {
+                alpha: grow(&p.alpha),
+                lambda: grow(&p.lambda),
+                torque_limit: grow(&p.torque_limit),
+                fuzzy_u: fuzzy(&p.fuzzy_u),
+                fuzzy_w: fuzzy(&p.fuzzy_w),
+                ..(*p).clone()
+            }))
+        }
+        ControllerSpec::Pd(mut p) if p.kp.len() != n && n > 0 => {
+            p.kp = grow(&p.kp);
+            p.kd = grow(&p.kd);
+            p.torque_limit = grow(&p.torque_limit);
+            let links = &p.gravity_model.links;
+            p.gravity_model.links = (0..n).map(|i| links[i.min(links.len() - 1)]).collect();
+            ControllerSpec::Pd(p)
+        }
+        other => other,
+    }
+}
+
+/// The reference `farc_offline run` tracks on an arm of `n` joints: the Table 2 circle
+/// (task space, two-link inverse kinematics) for two joints; for other `n` a joint-space
+/// sinusoid, the figure-eight's on joints 1 and 2 ([`figure_eight`]: q1 = -1.0 + 0.5 sin t,
+/// q2 = 1.8 + 0.4 sin 2t) and on each further joint i (from 3) q_i = -0.8 + 0.3 sin(1.5 t +
+/// 0.5 i) [rad] (one joint: joint 1's).
+pub fn trajectory_for(n: usize) -> TrajectoryConfig {
+    if n == 2 {
+        return TrajectoryConfig::default();
+    }
+    let pick = |i: usize, first: [f64; 2], rest: f64| if i < 2 { first[i] } else { rest };
+    TrajectoryConfig::Sinusoid(JointSinusoid {
+        offset: (0..n).map(|i| pick(i, [-1.0, 1.8], -0.8)).collect(),
+        amplitude: (0..n).map(|i| pick(i, [0.5, 0.4], 0.3)).collect(),
+        omega: (0..n).map(|i| pick(i, [1.0, 2.0], 1.5)).collect(),
+        phase: (0..n)
+            .map(|i| pick(i, [0.0, 0.0], 0.5 * i as f64))
+            .collect(),
+    })
 }
 
 /// The PD baseline's gravity model of `arm`: its links, and its gravity rotated from the

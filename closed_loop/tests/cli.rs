@@ -235,3 +235,46 @@ fn soak_prints_the_same_whatever_the_jobs() {
     assert!(!zero.status.success());
     assert!(String::from_utf8(zero.stderr).unwrap().contains("--jobs"));
 }
+
+/// `run --arm` takes a three-link arm: the CSV has three joints' columns and the run
+/// tracks; an initial error of the wrong length is a clear error.
+#[test]
+fn run_takes_a_three_link_arm_file() {
+    let out = tmp("three");
+    let csv = out.join("t.csv");
+    let arm = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../plant_sim/config/three_link_arm.toml"
+    );
+    let o = bin()
+        .args(["run", "--quiet", "--model", "space", "--duration", "1"])
+        .args(["--torque-limit", "200", "--arm", arm, "--csv"])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let header = text.lines().next().unwrap();
+    assert!(
+        header.contains(",q_3,") && header.contains(",tau_3,"),
+        "{header}"
+    );
+    assert_eq!(text.lines().count(), 1001);
+    assert!(String::from_utf8(o.stdout).unwrap().contains("| ok |"));
+    let bad = bin()
+        .args([
+            "run",
+            "--quiet",
+            "--duration",
+            "0.1",
+            "--initial-error",
+            "0.1,0.1",
+        ])
+        .args(["--arm", arm, "--csv"])
+        .arg(out.join("bad.csv"))
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    let err = String::from_utf8(bad.stderr).unwrap();
+    assert!(err.contains("3 joints") && err.contains("2 given"), "{err}");
+}

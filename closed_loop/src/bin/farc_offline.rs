@@ -73,8 +73,9 @@ enum Command {
         /// RK4 sub-steps per control period.
         #[arg(long, default_value_t = 1)]
         substeps: u32,
-        /// Initial joint error [rad], one value per joint (comma separated).
-        #[arg(long, value_delimiter = ',', default_values_t = [0.0, 0.0])]
+        /// Initial joint error [rad], one value per joint (comma separated). Default: zero
+        /// (start on the reference).
+        #[arg(long, value_delimiter = ',', num_args = 1..)]
         initial_error: Vec<f64>,
         /// Noise std on measured q [rad] (0 = none).
         #[arg(long, default_value_t = 0.0)]
@@ -91,6 +92,12 @@ enum Command {
         #[arg(long)]
         torque_limit: Option<f64>,
         /// Arm parameters (TOML, see plant_sim/config/paper_arm.toml). Default: Table 1.
+        /// Any number of links (e.g. plant_sim/config/three_link_arm.toml): the controllers
+        /// are sized for it (FARC: the paper's parameters on every joint, 3^(2n) fuzzy
+        /// rules), and an arm of n != 2 joints tracks a joint-space sinusoid instead of the
+        /// Table 2 circle (whose inverse kinematics is two-link): joints 1 and 2 as the
+        /// study's figure-eight (q1 = -1.0 + 0.5 sin t, q2 = 1.8 + 0.4 sin 2t), each further
+        /// joint i q_i = -0.8 + 0.3 sin(1.5 t + 0.5 i) [rad].
         #[arg(long)]
         arm: Option<PathBuf>,
         /// CSV output file (written row by row as the run goes: memory does not grow with
@@ -467,13 +474,20 @@ fn main() -> Result<()> {
                     .with_context(|| format!("reading {}", path.display()))?;
                 sc.arm = ArmParams::from_toml_str(&text)
                     .with_context(|| format!("in {}", path.display()))?;
-                if sc.arm.n() != 2 {
-                    bail!(
-                        "the named controllers and the Table 2 circle are for two joints; {} has {}",
-                        path.display(),
-                        sc.arm.n()
-                    );
-                }
+            }
+            let n = sc.arm.n();
+            // Two joints: the Table 2 circle; other n: a joint-space sinusoid.
+            sc.trajectory = closed_loop::cases::trajectory_for(n);
+            let initial_error = if initial_error.is_empty() {
+                vec![0.0; n]
+            } else {
+                initial_error
+            };
+            if initial_error.len() != n {
+                bail!(
+                    "--initial-error needs one value per joint: the arm has {n} joints, {} given",
+                    initial_error.len()
+                );
             }
             sc.duration = duration;
             sc.rate_hz = rate;
