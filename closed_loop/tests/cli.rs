@@ -236,8 +236,8 @@ fn soak_prints_the_same_whatever_the_jobs() {
     assert!(String::from_utf8(zero.stderr).unwrap().contains("--jobs"));
 }
 
-/// `run --arm` takes a three-link arm: the CSV has three joints' columns and the run
-/// tracks; an initial error of the wrong length is a clear error.
+/// `run --arm` takes a three-link arm: the CSV and the summary have three joints' columns
+/// and the run tracks; an initial error of the wrong length is a clear error.
 #[test]
 fn run_takes_a_three_link_arm_file() {
     let out = tmp("three");
@@ -260,7 +260,13 @@ fn run_takes_a_three_link_arm_file() {
         "{header}"
     );
     assert_eq!(text.lines().count(), 1001);
-    assert!(String::from_utf8(o.stdout).unwrap().contains("| ok |"));
+    let table = String::from_utf8(o.stdout).unwrap();
+    assert!(table.contains("| ok |"), "{table}");
+    // The summary has a column for every joint.
+    assert!(
+        table.contains("| q3 RMS (mrad) |") && table.contains("peak tau1/tau2/tau3"),
+        "{table}"
+    );
     let bad = bin()
         .args([
             "run",

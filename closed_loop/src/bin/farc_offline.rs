@@ -338,11 +338,15 @@ fn soak(
     Ok(out)
 }
 
-fn print_table_header() {
+/// The summary table's header for `n` joints (a joint RMS column per joint).
+fn print_table_header(n: usize) {
+    let joints: String = (1..=n).map(|i| format!(" q{i} RMS (mrad) |")).collect();
+    let taus: Vec<String> = (1..=n).map(|i| format!("tau{i}")).collect();
     println!(
-        "| case | task RMS [2,T] (mm) | task max (mm) | q1 RMS (mrad) | q2 RMS (mrad) | peak tau1/tau2 (N m) | status |"
+        "| case | task RMS [2,T] (mm) | task max (mm) |{joints} peak {} (N m) | status |",
+        taus.join("/")
     );
-    println!("|---|---|---|---|---|---|---|");
+    println!("|---|---|---|{}---|---|", "---|".repeat(n));
 }
 
 fn print_row(label: &str, s: &RunSummary, m: &Metrics) {
@@ -350,14 +354,17 @@ fn print_row(label: &str, s: &RunSummary, m: &Metrics) {
         None => "ok".to_string(),
         Some(d) => format!("diverged at {:.3} s: {}", d.t, d.reason),
     };
+    let joints: String = m
+        .joint_rms
+        .iter()
+        .map(|e| format!(" {:.4} |", e * 1e3))
+        .collect();
+    let taus: Vec<String> = s.tau_peak.iter().map(|t| format!("{t:.1}")).collect();
     println!(
-        "| {label} | {:.4} | {:.4} | {:.4} | {:.4} | {:.1} / {:.1} | {status} |",
+        "| {label} | {:.4} | {:.4} |{joints} {} | {status} |",
         m.task_rms * 1e3,
         m.task_max * 1e3,
-        m.joint_rms[0] * 1e3,
-        m.joint_rms.get(1).copied().unwrap_or(0.0) * 1e3,
-        s.tau_peak[0],
-        s.tau_peak.get(1).copied().unwrap_or(0.0),
+        taus.join(" / "),
     );
 }
 
@@ -365,7 +372,7 @@ fn paper(out: &Path, quiet: bool) -> Result<()> {
     std::fs::create_dir_all(out)?;
     let switch = Schedule::GroundThenSpace { switch_at: 5.0 };
     let mut results = Vec::new();
-    print_table_header();
+    print_table_header(2);
     for (sched, tag) in [
         (Schedule::Ground, "ground"),
         (Schedule::Space, "space"),
@@ -511,7 +518,7 @@ fn main() -> Result<()> {
                 cli.quiet,
                 &label,
             )?;
-            print_table_header();
+            print_table_header(sc.arm.n());
             print_row(&label, &s, &m);
             if plot {
                 let png = csv.with_extension("png");
