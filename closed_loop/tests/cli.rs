@@ -156,3 +156,131 @@ fn soak_prints_a_window_table_per_seed() {
         .unwrap();
     assert!(!bad.status.success());
 }
+
+/// `run --csv` streams its rows to the file as they are produced (it keeps no copy of the
+/// run): the file is byte for byte what writing every row of the same scenario, collected
+/// in memory by `runner::run`, through `CsvWriter` gives.
+#[test]
+fn streamed_run_csv_is_byte_identical_to_writing_the_collected_rows() {
+    use closed_loop::cases::Named;
+    use closed_loop::csv::CsvWriter;
+    use closed_loop::runner::{Noise, Scenario, Schedule, run};
+    let out = tmp("streamed");
+    let csv = out.join("s.csv");
+    let o = bin()
+        .args(["run", "--quiet", "--model", "switch", "--switch-at", "1"])
+        .args(["--duration", "2", "--noise-q", "1e-4", "--noise-qd", "1e-3"])
+        .args(["--seed", "5", "--torque-limit", "200", "--plot", "--csv"])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let streamed = std::fs::read(&csv).unwrap();
+
+    let mut sc = Scenario::paper(Schedule::GroundThenSpace { switch_at: 1.0 });
+    sc.duration = 2.0;
+    sc.noise = Some(Noise {
+        q_std: 1e-4,
+        qd_std: 1e-3,
+        seed: 5,
+    });
+    let (_, rows) = run(&sc, &Named::Farc.spec_for(Some(200.0), &sc.arm)).unwrap();
+    assert_eq!(rows.len(), 2000);
+    let mut w = CsvWriter::new(Vec::new(), 2).unwrap();
+    rows.iter().for_each(|r| w.write(r).unwrap());
+    let collected = w.finish().unwrap();
+    assert!(
+        streamed == collected,
+        "streamed CSV ({} bytes) differs from the collected rows' ({} bytes)",
+        streamed.len(),
+        collected.len()
+    );
+    assert!(out.join("s.png").exists());
+}
+
+/// `soak` runs its seeds on `--jobs` threads and prints them in the order given, the same
+/// bytes whatever the number; `--jobs 0` is refused.
+#[test]
+fn soak_prints_the_same_whatever_the_jobs() {
+    let soak = |jobs: &str| {
+        let o = bin()
+            .args([
+                "soak",
+                "--duration",
+                "2",
+                "--window",
+                "1",
+                "--seeds",
+                "3,1,2",
+            ])
+            .args(["--jobs", jobs])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8(o.stdout).unwrap()
+    };
+    let one = soak("1");
+    assert_eq!(soak("3"), one);
+    let (a, b, c) = (
+        one.find("seed 3").unwrap(),
+        one.find("seed 1").unwrap(),
+        one.find("seed 2").unwrap(),
+    );
+    assert!(a < b && b < c, "{one}");
+    let zero = bin()
+        .args(["study", "--jobs", "0", "--out"])
+        .arg(tmp("jobs0").join("r.md"))
+        .output()
+        .unwrap();
+    assert!(!zero.status.success());
+    assert!(String::from_utf8(zero.stderr).unwrap().contains("--jobs"));
+}
+
+/// `run --arm` takes a three-link arm: the CSV and the summary have three joints' columns
+/// and the run tracks; an initial error of the wrong length is a clear error.
+#[test]
+fn run_takes_a_three_link_arm_file() {
+    let out = tmp("three");
+    let csv = out.join("t.csv");
+    let arm = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../plant_sim/config/three_link_arm.toml"
+    );
+    let o = bin()
+        .args(["run", "--quiet", "--model", "space", "--duration", "1"])
+        .args(["--torque-limit", "200", "--arm", arm, "--csv"])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let header = text.lines().next().unwrap();
+    assert!(
+        header.contains(",q_3,") && header.contains(",tau_3,"),
+        "{header}"
+    );
+    assert_eq!(text.lines().count(), 1001);
+    let table = String::from_utf8(o.stdout).unwrap();
+    assert!(table.contains("| ok |"), "{table}");
+    // The summary has a column for every joint.
+    assert!(
+        table.contains("| q3 RMS (mrad) |") && table.contains("peak tau1/tau2/tau3"),
+        "{table}"
+    );
+    let bad = bin()
+        .args([
+            "run",
+            "--quiet",
+            "--duration",
+            "0.1",
+            "--initial-error",
+            "0.1,0.1",
+        ])
+        .args(["--arm", arm, "--csv"])
+        .arg(out.join("bad.csv"))
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    let err = String::from_utf8(bad.stderr).unwrap();
+    assert!(err.contains("3 joints") && err.contains("2 given"), "{err}");
+}

@@ -15,7 +15,10 @@ use closed_loop::bag::BagRecorder;
 use closed_loop::cases::Named;
 use closed_loop::csv::CsvWriter;
 use closed_loop::plots;
-use closed_loop::runner::{ControllerSpec, Noise, Row, RunSummary, Scenario, Schedule, run_with};
+use closed_loop::runner::{
+    ControllerSpec, DecimatedRows, Noise, Row, RunSummary, Scenario, Schedule, run_with,
+};
+use closed_loop::study::{Task, default_threads, run_jobs};
 use closed_loop::{Metrics, MetricsAcc};
 use indicatif::{ProgressBar, ProgressStyle};
 use plant_sim::ArmParams;
@@ -70,8 +73,9 @@ enum Command {
         /// RK4 sub-steps per control period.
         #[arg(long, default_value_t = 1)]
         substeps: u32,
-        /// Initial joint error [rad], one value per joint (comma separated).
-        #[arg(long, value_delimiter = ',', default_values_t = [0.0, 0.0])]
+        /// Initial joint error [rad], one value per joint (comma separated). Default: zero
+        /// (start on the reference).
+        #[arg(long, value_delimiter = ',', num_args = 1..)]
         initial_error: Vec<f64>,
         /// Noise std on measured q [rad] (0 = none).
         #[arg(long, default_value_t = 0.0)]
@@ -88,22 +92,33 @@ enum Command {
         #[arg(long)]
         torque_limit: Option<f64>,
         /// Arm parameters (TOML, see plant_sim/config/paper_arm.toml). Default: Table 1.
+        /// Any number of links (e.g. plant_sim/config/three_link_arm.toml): the controllers
+        /// are sized for it (FARC: the paper's parameters on every joint, 3^(2n) fuzzy
+        /// rules), and an arm of n != 2 joints tracks a joint-space sinusoid instead of the
+        /// Table 2 circle (whose inverse kinematics is two-link): joints 1 and 2 as the
+        /// study's figure-eight (q1 = -1.0 + 0.5 sin t, q2 = 1.8 + 0.4 sin 2t), each further
+        /// joint i q_i = -0.8 + 0.3 sin(1.5 t + 0.5 i) [rad].
         #[arg(long)]
         arm: Option<PathBuf>,
-        /// CSV output file.
+        /// CSV output file (written row by row as the run goes: memory does not grow with
+        /// the duration).
         #[arg(long, default_value = "out/run.csv")]
         csv: PathBuf,
-        /// Also write a tracking figure next to the CSV.
+        /// Also write a tracking figure next to the CSV. It is drawn from an evenly spaced
+        /// copy of at most 20 000 rows (every row up to 20 s at 1 kHz; for longer runs every
+        /// 2nd, 4th, ... row), so memory stays flat with it too.
         #[arg(long)]
         plot: bool,
         /// Also write the run as a rosbag2 MCAP bag into this (new) directory, with the
-        /// topics and rates of a live run (analyse it with `farc_bag`).
+        /// topics and rates of a live run (analyse it with `farc_bag`), streamed as the run
+        /// goes.
         #[arg(long)]
         bag: Option<PathBuf>,
     },
     /// Long runs with noise: per window the tracking, the peak torque, the time at the
     /// torque limit and every adaptive norm (a Markdown table per seed; rows are streamed,
-    /// memory does not grow with the duration). Seeds run in parallel.
+    /// memory does not grow with the duration). Seeds run in parallel (--jobs), printed in
+    /// the order given.
     Soak {
         #[arg(long, value_enum, default_value = "farc")]
         controller: Named,
@@ -127,6 +142,9 @@ enum Command {
         /// Per-joint torque limit [N m].
         #[arg(long, default_value_t = 200.0)]
         torque_limit: f64,
+        /// Seeds run at once (default: the available cores; 1 = one after the other).
+        #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+        jobs: Option<u16>,
     },
     /// Every measured case of the reproduction, as a Markdown report.
     Study {
@@ -135,6 +153,10 @@ enum Command {
         /// Length of the long ground run [s].
         #[arg(long, default_value_t = 900.0)]
         long: f64,
+        /// Cases run at once (default: the available cores; 1 = one after the other). The
+        /// report is byte-identical whatever the number.
+        #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+        jobs: Option<u16>,
     },
     /// What issue 14 asks of the learning variant `farc-learning`, measured, as a
     /// Markdown report (cases on all cores; a few minutes). Sections after the marker line
@@ -159,12 +181,15 @@ fn progress(total: usize, quiet: bool, label: &str) -> ProgressBar {
     pb
 }
 
-/// Run one scenario: rows kept, CSV written, metrics over [2, T].
+/// Run one scenario: rows streamed to the CSV file and the bag as they are produced,
+/// metrics over [2, T]. Returns the rows for figures if `keep_rows`, decimated to at most
+/// [`DecimatedRows::DEFAULT_CAPACITY`] (memory does not grow with the duration).
 fn run_case(
     scenario: &Scenario,
     spec: &ControllerSpec,
     csv: Option<&Path>,
     bag: Option<&Path>,
+    keep_rows: bool,
     quiet: bool,
     label: &str,
 ) -> Result<(RunSummary, Vec<Row>, Metrics)> {
@@ -184,7 +209,8 @@ fn run_case(
         }
         None => None,
     };
-    let mut rows = Vec::with_capacity(scenario.periods());
+    let mut rows = keep_rows.then(|| DecimatedRows::new(DecimatedRows::DEFAULT_CAPACITY));
+    let mut seen = 0u64;
     let mut acc = MetricsAcc::new(scenario.arm.n(), 2.0, scenario.duration);
     let mut io_err = None;
     let summary = run_with(scenario, spec, |r| {
@@ -200,9 +226,12 @@ fn run_case(
             bag_err = Some(e);
         }
         acc.add(r);
-        rows.push(r.clone());
-        if rows.len() % 1000 == 0 {
-            pb.set_position(rows.len() as u64);
+        if let Some(d) = rows.as_mut() {
+            d.push(r);
+        }
+        seen += 1;
+        if seen.is_multiple_of(1000) {
+            pb.set_position(seen);
         }
     })?;
     pb.finish_and_clear();
@@ -224,7 +253,11 @@ fn run_case(
             meta.topics.len()
         );
     }
-    Ok((summary, rows, acc.finish()))
+    Ok((
+        summary,
+        rows.map_or_else(Vec::new, DecimatedRows::into_rows),
+        acc.finish(),
+    ))
 }
 
 /// One soak run: a Markdown table, one row per window.
@@ -312,11 +345,15 @@ fn soak(
     Ok(out)
 }
 
-fn print_table_header() {
+/// The summary table's header for `n` joints (a joint RMS column per joint).
+fn print_table_header(n: usize) {
+    let joints: String = (1..=n).map(|i| format!(" q{i} RMS (mrad) |")).collect();
+    let taus: Vec<String> = (1..=n).map(|i| format!("tau{i}")).collect();
     println!(
-        "| case | task RMS [2,T] (mm) | task max (mm) | q1 RMS (mrad) | q2 RMS (mrad) | peak tau1/tau2 (N m) | status |"
+        "| case | task RMS [2,T] (mm) | task max (mm) |{joints} peak {} (N m) | status |",
+        taus.join("/")
     );
-    println!("|---|---|---|---|---|---|---|");
+    println!("|---|---|---|{}---|---|", "---|".repeat(n));
 }
 
 fn print_row(label: &str, s: &RunSummary, m: &Metrics) {
@@ -324,14 +361,17 @@ fn print_row(label: &str, s: &RunSummary, m: &Metrics) {
         None => "ok".to_string(),
         Some(d) => format!("diverged at {:.3} s: {}", d.t, d.reason),
     };
+    let joints: String = m
+        .joint_rms
+        .iter()
+        .map(|e| format!(" {:.4} |", e * 1e3))
+        .collect();
+    let taus: Vec<String> = s.tau_peak.iter().map(|t| format!("{t:.1}")).collect();
     println!(
-        "| {label} | {:.4} | {:.4} | {:.4} | {:.4} | {:.1} / {:.1} | {status} |",
+        "| {label} | {:.4} | {:.4} |{joints} {} | {status} |",
         m.task_rms * 1e3,
         m.task_max * 1e3,
-        m.joint_rms[0] * 1e3,
-        m.joint_rms.get(1).copied().unwrap_or(0.0) * 1e3,
-        s.tau_peak[0],
-        s.tau_peak.get(1).copied().unwrap_or(0.0),
+        taus.join(" / "),
     );
 }
 
@@ -339,7 +379,7 @@ fn paper(out: &Path, quiet: bool) -> Result<()> {
     std::fs::create_dir_all(out)?;
     let switch = Schedule::GroundThenSpace { switch_at: 5.0 };
     let mut results = Vec::new();
-    print_table_header();
+    print_table_header(2);
     for (sched, tag) in [
         (Schedule::Ground, "ground"),
         (Schedule::Space, "space"),
@@ -349,7 +389,15 @@ fn paper(out: &Path, quiet: bool) -> Result<()> {
             let sc = Scenario::paper(sched);
             let csv = out.join(format!("{}_{tag}.csv", named.slug()));
             let label = format!("{} — {}", named.label(), sched.name());
-            let (s, rows, m) = run_case(&sc, &named.spec(None), Some(&csv), None, quiet, &label)?;
+            let (s, rows, m) = run_case(
+                &sc,
+                &named.spec(None),
+                Some(&csv),
+                None,
+                true,
+                quiet,
+                &label,
+            )?;
             print_row(&label, &s, &m);
             results.push((named, tag, rows));
         }
@@ -448,13 +496,20 @@ fn main() -> Result<()> {
                     .with_context(|| format!("reading {}", path.display()))?;
                 sc.arm = ArmParams::from_toml_str(&text)
                     .with_context(|| format!("in {}", path.display()))?;
-                if sc.arm.n() != 2 {
-                    bail!(
-                        "the named controllers and the Table 2 circle are for two joints; {} has {}",
-                        path.display(),
-                        sc.arm.n()
-                    );
-                }
+            }
+            let n = sc.arm.n();
+            // Two joints: the Table 2 circle; other n: a joint-space sinusoid.
+            sc.trajectory = closed_loop::cases::trajectory_for(n);
+            let initial_error = if initial_error.is_empty() {
+                vec![0.0; n]
+            } else {
+                initial_error
+            };
+            if initial_error.len() != n {
+                bail!(
+                    "--initial-error needs one value per joint: the arm has {n} joints, {} given",
+                    initial_error.len()
+                );
             }
             sc.duration = duration;
             sc.rate_hz = rate;
@@ -474,10 +529,11 @@ fn main() -> Result<()> {
                 &controller.spec_for_scenario(torque_limit, &sc),
                 Some(&csv),
                 bag.as_deref(),
+                plot,
                 cli.quiet,
                 &label,
             )?;
-            print_table_header();
+            print_table_header(sc.arm.n());
             print_row(&label, &s, &m);
             if plot {
                 let png = csv.with_extension("png");
@@ -497,6 +553,7 @@ fn main() -> Result<()> {
             noise_q,
             noise_qd,
             torque_limit,
+            jobs,
         } => {
             let schedule = match model {
                 Model::Ground => Schedule::Ground,
@@ -509,28 +566,23 @@ fn main() -> Result<()> {
                 "window and duration must be > 0"
             );
             let spec = controller.spec(Some(torque_limit));
-            let results: Vec<Result<String>> = std::thread::scope(|scope| {
-                let handles: Vec<_> = seeds
-                    .iter()
-                    .map(|&seed| {
-                        let spec = &spec;
-                        scope.spawn(move || {
-                            let mut sc = Scenario::paper(schedule);
-                            sc.duration = duration;
-                            sc.noise = Some(Noise {
-                                q_std: noise_q,
-                                qd_std: noise_qd,
-                                seed,
-                            });
-                            soak(&sc, spec, window, torque_limit, seed)
-                        })
-                    })
-                    .collect();
-                handles
-                    .into_iter()
-                    .map(|h| h.join().expect("soak thread"))
-                    .collect()
-            });
+            let spec = &spec;
+            let tasks: Vec<Task<Result<String>>> = seeds
+                .iter()
+                .map(|&seed| {
+                    Box::new(move || {
+                        let mut sc = Scenario::paper(schedule);
+                        sc.duration = duration;
+                        sc.noise = Some(Noise {
+                            q_std: noise_q,
+                            qd_std: noise_qd,
+                            seed,
+                        });
+                        soak(&sc, spec, window, torque_limit, seed)
+                    }) as Task<Result<String>>
+                })
+                .collect();
+            let results = run_jobs(jobs.map_or_else(default_threads, usize::from), tasks);
             println!(
                 "{} — {}, {:.0} s, noise {noise_q} rad / {noise_qd} rad/s, |tau| <= {torque_limit} N m\n",
                 controller.label(),
@@ -542,8 +594,9 @@ fn main() -> Result<()> {
             }
             Ok(())
         }
-        Command::Study { out, long } => {
-            let mut report = closed_loop::study::report(long)?;
+        Command::Study { out, long, jobs } => {
+            let threads = jobs.map_or_else(default_threads, usize::from);
+            let mut report = closed_loop::study::report_with_threads(long, threads)?;
             if let Some(dir) = out.parent() {
                 std::fs::create_dir_all(dir)?;
             }
