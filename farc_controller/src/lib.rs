@@ -5,6 +5,7 @@
 //! - [`fuzzy`]: the fuzzy basis of Eqs. (9)–(11).
 //! - [`law`]: the FARC law, Eqs. (12)–(34), with Table 2 defaults.
 //! - [`pd`]: the paper's PD baseline with a gravity term.
+//! - [`prediction`]: the live, filtered prediction error of the law's model `U_hat + W_hat tau`.
 //! - [`trajectory`]: reference generators (the Table 2 circle via inverse kinematics, ...).
 //! - [`Controller`]: either law behind one `step`.
 
@@ -15,6 +16,7 @@ pub mod error;
 pub mod fuzzy;
 pub mod law;
 pub mod pd;
+pub mod prediction;
 pub mod trajectory;
 
 pub use error::{ConfigError, StepError};

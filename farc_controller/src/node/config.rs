@@ -52,6 +52,10 @@ pub struct Config {
     pub monitor_every: u32,
     pub diagnostics_period_s: f64,
     pub spin_margin_us: u32,
+    /// Bandwidth `a` of the prediction monitor's filter `a / (s + a)` [rad/s].
+    pub prediction_bandwidth_rad_s: f64,
+    /// Window of the prediction monitor's RMS relative error [s].
+    pub prediction_window_s: f64,
     pub farc: FarcParams,
     pub pd: PdParams,
     pub trajectory: TrajectoryConfig,
@@ -169,6 +173,21 @@ pub fn declarations() -> Vec<ParamDecl> {
             "Which signals of x = [q_1..q_n, qd_1..qd_n] feed the approximators (indices; Table 2: all).",
         )
         .integer_range(0, 63, 0)
+        .read_only(),
+        // Live prediction error of the FARC model (farc_controller::prediction).
+        ParamDecl::new(
+            "prediction.filter_bandwidth",
+            d(20.0),
+            "Bandwidth a [rad/s] of the low-pass a/(s+a) through which both the measured acceleration (as a (qd - H[qd])) and the model's U_hat + W_hat tau pass before they are compared in /diagnostics (prediction_error_rel_rms).",
+        )
+        .float_range(1e-3, 1e4, 0.0)
+        .read_only(),
+        ParamDecl::new(
+            "prediction.window",
+            d(2.0),
+            "Sliding window of the RMS relative prediction error in /diagnostics [s] (in control periods at rate_hz).",
+        )
+        .float_range(1e-3, 3600.0, 0.0)
         .read_only(),
         // PD baseline.
         ParamDecl::new("pd.kp", da(&pd.kp), "PD proportional gain per joint [N m/rad] (paper: 250).").float_range(0.0, big, 0.0),
@@ -429,6 +448,8 @@ impl Config {
             diagnostics_period_s: get_f(src, "diagnostics_period")?,
             spin_margin_us: u32::try_from(get_i(src, "spin_margin_us")?)
                 .map_err(|_| "spin_margin_us out of range".to_string())?,
+            prediction_bandwidth_rad_s: get_f(src, "prediction.filter_bandwidth")?,
+            prediction_window_s: get_f(src, "prediction.window")?,
             farc,
             pd,
             trajectory,

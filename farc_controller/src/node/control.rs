@@ -13,7 +13,10 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::Result;
-use farc_controller::{FarcLaw, PdController, RefSample, Trajectory, TrajectoryConfig};
+use farc_controller::prediction::PredictionMonitor;
+use farc_controller::{
+    AdaptiveNorms, FarcLaw, PdController, RefSample, Trajectory, TrajectoryConfig,
+};
 use futures::StreamExt;
 use msgs::{Clock, DiagnosticArray, DiagnosticStatus, Header, JointState, KeyValue, Time};
 use ros_node::joints::{JointStateMapper, MappedState, Throttle};
@@ -258,8 +261,18 @@ pub struct DiagSnapshot {
     /// Snapshots the diagnostics thread had no room for (it lags by 4 windows).
     snapshots_dropped: u64,
     saturated_periods: u64,
+    /// Periods and saturated periods in this diagnostics window.
+    window_periods: u64,
+    window_saturated: u64,
     farc_delta: f64,
     farc_adaptive_max: f64,
+    /// Sizes of the FARC adaptive state (whichever law is active: it is the FARC law's).
+    farc_norms: AdaptiveNorms,
+    /// The prediction monitor: relative RMS error, RMS of the filtered measured
+    /// acceleration [rad/s^2], window [s]. `None` where not defined (PD, no motion).
+    prediction_rel_rms: Option<f64>,
+    prediction_accel_rms: Option<f64>,
+    prediction_window_s: f64,
 }
 
 /// Everything the loop owns.
@@ -273,6 +286,8 @@ pub struct ControlLoop {
     diag_tx: SyncSender<DiagSnapshot>,
     farc: FarcLaw,
     pd: PdController,
+    /// How well the FARC model predicts the measured acceleration (`/diagnostics`).
+    prediction: PredictionMonitor,
     trajectory: TrajectoryConfig,
     reference: RefSample,
     output: Output<StateSample>,
@@ -292,6 +307,8 @@ pub struct ControlLoop {
     diag_due: Instant,
     window_overruns_start: u64,
     window_dropped_start: u64,
+    window_periods_start: u64,
+    window_saturated_start: u64,
     throttle: Throttle,
 }
 
@@ -563,6 +580,7 @@ pub fn diagnostics_message(
             format!("{:.6}", snap.farc_adaptive_max),
         ),
     ]);
+    status.values.extend(adaptive_keys(snap));
     let stream = c.state_stream.lock().map(|t| *t).unwrap_or_default();
     status.values.extend(
         ros_node::stream::totals_key_values(
@@ -577,6 +595,45 @@ pub fn diagnostics_message(
         header: Header::new(Time::from_nanos(snap.stamp_ns), ""),
         status: vec![status],
     }
+}
+
+/// The adaptive state and the live prediction error (issue 14), for monitoring tools and
+/// `farc_bag analyze`:
+/// - `saturated_fraction`: fraction of the periods of the last diagnostics window in which
+///   the torque was at its limit (`saturated_periods` counts them since start);
+/// - `farc_theta_u_max`, `farc_theta_w_max` (largest component), `farc_theta_u_norm`,
+///   `farc_theta_w_norm` (Frobenius), `farc_eps_hat_max` (largest robust-gain estimate);
+///   with `farc_delta` the whole of `AdaptiveNorms`;
+/// - `prediction_error_rel_rms`: `sqrt(sum |H[U_hat + W_hat tau] - H[qdd]|^2 / sum
+///   |H[qdd]|^2)` over the last `prediction_window_s` (`farc_controller::prediction`),
+///   `prediction_accel_rms_rad_s2` the RMS of `H[qdd]` over it; `n/a` with the PD or while
+///   the arm does not move.
+fn adaptive_keys(snap: &DiagSnapshot) -> Vec<KeyValue> {
+    let e = |v: f64| format!("{v:.6e}");
+    let opt = |v: Option<f64>| v.map_or_else(|| "n/a".to_string(), e);
+    let frac = if snap.window_periods == 0 {
+        0.0
+    } else {
+        snap.window_saturated as f64 / snap.window_periods as f64
+    };
+    let m = &snap.farc_norms;
+    vec![
+        KeyValue::new("saturated_fraction", format!("{frac:.4}")),
+        KeyValue::new("farc_theta_u_max", e(m.theta_u_max)),
+        KeyValue::new("farc_theta_w_max", e(m.theta_w_max)),
+        KeyValue::new("farc_theta_u_norm", e(m.theta_u_norm)),
+        KeyValue::new("farc_theta_w_norm", e(m.theta_w_norm)),
+        KeyValue::new("farc_eps_hat_max", e(m.eps_hat_max)),
+        KeyValue::new("prediction_error_rel_rms", opt(snap.prediction_rel_rms)),
+        KeyValue::new(
+            "prediction_accel_rms_rad_s2",
+            opt(snap.prediction_accel_rms),
+        ),
+        KeyValue::new(
+            "prediction_window_s",
+            format!("{:.3}", snap.prediction_window_s),
+        ),
+    ]
 }
 
 /// `run_stall*` keys: the overruns since start decomposed by [`ros_node::sched`]:
@@ -618,9 +675,13 @@ impl ControlLoop {
         let n = cfg.joints.len();
         anyhow::ensure!(n <= MAX_JOINTS, "at most {MAX_JOINTS} joints");
         let names = msgs::fixed::SharedNames(cfg.joints.clone().into());
+        let window = (cfg.prediction_window_s * f64::from(cfg.rate_hz))
+            .round()
+            .max(1.0) as usize;
         Ok(ControlLoop {
             farc: FarcLaw::new(cfg.farc.clone())?,
             pd: PdController::new(cfg.pd.clone())?,
+            prediction: PredictionMonitor::new(n, cfg.prediction_bandwidth_rad_s, window),
             trajectory: cfg.trajectory.clone(),
             reference: RefSample::zeros(n),
             output,
@@ -643,6 +704,8 @@ impl ControlLoop {
             diag_due: Instant::now(),
             window_overruns_start: 0,
             window_dropped_start: 0,
+            window_periods_start: 0,
+            window_saturated_start: 0,
             throttle: Throttle::new(Duration::from_secs(1)),
             io,
             cfg,
@@ -708,11 +771,20 @@ impl ControlLoop {
                 if self.tau.iter().any(|v| !v.is_finite()) {
                     self.tau.fill(0.0);
                     self.step_failures += 1;
+                    self.prediction.reset();
+                } else if self.cfg.controller == ControllerKind::Pd {
+                    self.prediction.reset();
+                } else {
+                    // The model's prediction with the torque actually sent.
+                    let t = self.farc.terms();
+                    self.prediction
+                        .update(&self.qd, t.u_hat.as_slice(), &t.w_hat, &self.tau, dt);
                 }
             }
             Err(e) => {
                 self.tau.fill(0.0);
                 self.step_failures += 1;
+                self.prediction.reset();
                 if let Some(s) = self.throttle.ready(Instant::now()) {
                     log::error!("control step failed, zero torque: {e} ({s} more suppressed)");
                 }
@@ -723,6 +795,8 @@ impl ControlLoop {
     /// No fresh state: zero torque, counted, and the reason for diagnostics.
     fn hold_zero(&mut self, had_state: bool) {
         self.tau.fill(0.0);
+        // The arm gets zero torque, not the law's: the prediction restarts with the law.
+        self.prediction.reset();
         self.stale_periods += 1;
         self.last_state = if had_state {
             "stale state"
@@ -818,6 +892,11 @@ impl ControlLoop {
         let new_drops = dropped - self.window_dropped_start;
         self.window_overruns_start = overruns;
         self.window_dropped_start = dropped;
+        let window_periods = self.periods - self.window_periods_start;
+        let window_saturated = self.saturated_periods - self.window_saturated_start;
+        self.window_periods_start = self.periods;
+        self.window_saturated_start = self.saturated_periods;
+        let farc_active = self.cfg.controller != ControllerKind::Pd;
         let st = self.farc.state();
         let snap = DiagSnapshot {
             stamp_ns,
@@ -841,8 +920,14 @@ impl ControlLoop {
             write_failures: self.io.failures(),
             snapshots_dropped: self.snapshots_dropped,
             saturated_periods: self.saturated_periods,
+            window_periods,
+            window_saturated,
             farc_delta: st.delta,
             farc_adaptive_max: st.max_abs(),
+            farc_norms: st.norms(),
+            prediction_rel_rms: self.prediction.relative_rms().filter(|_| farc_active),
+            prediction_accel_rms: self.prediction.measured_rms().filter(|_| farc_active),
+            prediction_window_s: self.prediction.window() as f64 / f64::from(self.cfg.rate_hz),
         };
         stats.reset();
         match self.diag_tx.try_send(snap) {
