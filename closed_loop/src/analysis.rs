@@ -12,7 +12,16 @@
 //!   (first the plant's node, `--plant`; no event = one phase, named from the plant's
 //!   `/diagnostics` `gravity_mode` when present).
 //! * `/plant_sim/base_odometry` (optional): base pose in orbit; `/diagnostics`
-//!   (optional): the controller's `farc_delta`, `farc_adaptive_max`.
+//!   (optional): the controller's `farc_delta`, `farc_adaptive_max`, and (nodes since
+//!   issue 14) its adaptive norms (`farc_theta_u_max`, `farc_theta_w_max`,
+//!   `farc_theta_u_norm`, `farc_theta_w_norm`, `farc_eps_hat_max`), the window's
+//!   `saturated_fraction` and the live `prediction_error_rel_rms`: one [`AdaptiveSample`]
+//!   per controller status, in [`Report::adaptive`], plotted by `farc_bag analyze`. (They
+//!   come from `/diagnostics`, which every recorder of the project already records, at the
+//!   controller's `diagnostics_period`: 1 Hz by default, down to 100 Hz. A typed topic
+//!   would give typed values at any rate, but it would be a second, non-standard channel
+//!   for the same numbers; these values move over seconds, and a sliding 2 s error needs no
+//!   more than a few samples a second.)
 //! * every topic: count, rate, median interval and largest gap of the receive times.
 //!
 //! Time axis: the plant's simulated time, as seconds. Every message is placed by its receive
@@ -36,6 +45,8 @@ use msgs::{
 use plant_sim::{ArmParams, Mode};
 use rosbag2::{Bag, BagError};
 use serde::Serialize;
+
+use farc_controller::AdaptiveNorms;
 
 use crate::metrics::{Metrics, MetricsAcc};
 use crate::runner::Row;
@@ -189,6 +200,91 @@ impl From<&Metrics> for MetricsSummary {
     }
 }
 
+/// One status of the controller in `/diagnostics`: its adaptive state and the live
+/// prediction error (`None` where the key is absent or `n/a`).
+#[derive(Debug, Clone, Default, Serialize, PartialEq)]
+pub struct AdaptiveSample {
+    /// Analysis time [s].
+    pub t: f64,
+    /// `delta`.
+    pub delta: Option<f64>,
+    /// Largest `|theta_u|`, `|theta_w|` component.
+    pub theta_u_max: Option<f64>,
+    pub theta_w_max: Option<f64>,
+    /// Frobenius norms of `theta_u`, `theta_w`.
+    pub theta_u_norm: Option<f64>,
+    pub theta_w_norm: Option<f64>,
+    /// Largest robust-gain estimate.
+    pub eps_hat_max: Option<f64>,
+    /// Largest absolute adaptive estimate (older nodes and the offline bag).
+    pub adaptive_max: Option<f64>,
+    /// Fraction of the status window's periods at the torque limit.
+    pub saturated_fraction: Option<f64>,
+    /// RMS relative prediction error of `U_hat + W_hat tau` over the controller's window.
+    pub prediction_error: Option<f64>,
+}
+
+impl AdaptiveSample {
+    /// The diagnostics keys of each field (as the controller node names them).
+    pub const KEYS: [&'static str; 9] = [
+        "farc_delta",
+        "farc_theta_u_max",
+        "farc_theta_w_max",
+        "farc_theta_u_norm",
+        "farc_theta_w_norm",
+        "farc_eps_hat_max",
+        "farc_adaptive_max",
+        "saturated_fraction",
+        "prediction_error_rel_rms",
+    ];
+
+    /// From a status's key-values; `None` if it is not a controller's (no `farc_delta`).
+    fn from_status(t: f64, status: &msgs::DiagnosticStatus) -> Option<Self> {
+        let get = |key: &str| {
+            status
+                .values
+                .iter()
+                .find(|kv| kv.key == key)
+                .and_then(|kv| kv.value.parse::<f64>().ok())
+                .filter(|v| v.is_finite())
+        };
+        status
+            .values
+            .iter()
+            .any(|kv| kv.key == "farc_delta")
+            .then(|| {
+                let [d, tum, twm, tun, twn, eps, amax, sat, pred] = Self::KEYS.map(get);
+                AdaptiveSample {
+                    t,
+                    delta: d,
+                    theta_u_max: tum,
+                    theta_w_max: twm,
+                    theta_u_norm: tun,
+                    theta_w_norm: twn,
+                    eps_hat_max: eps,
+                    adaptive_max: amax,
+                    saturated_fraction: sat,
+                    prediction_error: pred,
+                }
+            })
+    }
+
+    /// The fields as (name, value), in the order of [`AdaptiveSample::KEYS`].
+    pub fn fields(&self) -> [(&'static str, Option<f64>); 9] {
+        [
+            ("delta", self.delta),
+            ("theta_u_max", self.theta_u_max),
+            ("theta_w_max", self.theta_w_max),
+            ("theta_u_norm", self.theta_u_norm),
+            ("theta_w_norm", self.theta_w_norm),
+            ("eps_hat_max", self.eps_hat_max),
+            ("adaptive_max", self.adaptive_max),
+            ("saturated_fraction", self.saturated_fraction),
+            ("prediction_error", self.prediction_error),
+        ]
+    }
+}
+
 /// Everything the analysis found in one bag.
 #[derive(Debug, Clone, Serialize)]
 pub struct Report {
@@ -210,6 +306,9 @@ pub struct Report {
     pub unpaired_errors: usize,
     /// Seconds left out at the start of each phase in its settled metrics.
     pub skip_s: f64,
+    /// The controller's adaptive state and prediction error, one sample per `/diagnostics`
+    /// status of the controller (empty without them).
+    pub adaptive: Vec<AdaptiveSample>,
     /// The rows (one per tracking-error sample), for figures.
     #[serde(skip)]
     pub rows: Vec<Row>,
@@ -614,7 +713,14 @@ pub fn analyse(path: &Path, opts: &Options) -> Result<Report, AnalysisError> {
             delta: farc("farc_delta"),
             s: 0.0,
             adaptive_max: farc("farc_adaptive_max"),
-            adaptive: Default::default(),
+            adaptive: AdaptiveNorms {
+                theta_u_max: farc("farc_theta_u_max"),
+                theta_w_max: farc("farc_theta_w_max"),
+                theta_u_norm: farc("farc_theta_u_norm"),
+                theta_w_norm: farc("farc_theta_w_norm"),
+                eps_hat_max: farc("farc_eps_hat_max"),
+                delta: farc("farc_delta"),
+            },
         });
     }
     if rows.is_empty() {
@@ -677,6 +783,16 @@ pub fn analyse(path: &Path, opts: &Options) -> Result<Report, AnalysisError> {
         topics: topic_stats(&bag, &d, t0),
         unpaired_errors: unpaired,
         skip_s: opts.skip_s,
+        adaptive: d
+            .diagnostics
+            .iter()
+            .flat_map(|x| {
+                x.msg
+                    .status
+                    .iter()
+                    .filter_map(move |st| AdaptiveSample::from_status(rel(x.log_ns), st))
+            })
+            .collect(),
         rows,
     })
 }
@@ -766,6 +882,36 @@ impl Report {
                 t.gaps_over_2x_median
             );
         }
+        if self
+            .adaptive
+            .iter()
+            .any(|a| a.fields().iter().any(|f| f.1.is_some()))
+        {
+            let _ = writeln!(
+                o,
+                "\nController adaptive state and prediction error ({} `/diagnostics` statuses):\n",
+                self.adaptive.len()
+            );
+            let _ = writeln!(o, "| value | first | min | max | last |");
+            let _ = writeln!(o, "|---|---|---|---|---|");
+            for k in 0..AdaptiveSample::KEYS.len() {
+                let vals: Vec<f64> = self
+                    .adaptive
+                    .iter()
+                    .filter_map(|a| a.fields()[k].1)
+                    .collect();
+                let (Some(first), Some(last)) = (vals.first(), vals.last()) else {
+                    continue;
+                };
+                let min = vals.iter().copied().fold(f64::INFINITY, f64::min);
+                let max = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                let _ = writeln!(
+                    o,
+                    "| {} | {first:.4e} | {min:.4e} | {max:.4e} | {last:.4e} |",
+                    self.adaptive[0].fields()[k].0
+                );
+            }
+        }
         if self.unpaired_errors > 0 {
             let _ = writeln!(
                 o,
@@ -782,5 +928,151 @@ impl Report {
         let a = self.rows.partition_point(|r| r.t < p.from_s - 1e-9);
         let b = self.rows.partition_point(|r| r.t < p.to_s - 1e-9);
         &self.rows[a..b]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use msgs::topics::Topic;
+    use msgs::{DiagnosticStatus, Header, KeyValue, Time};
+    use rosbag2::{McapBagWriter, QosProfile};
+
+    fn qos<T: Topic>() -> [QosProfile; 1] {
+        [QosProfile::from_msgs(&T::WRITER_QOS)]
+    }
+
+    /// A bag as a live run records it: reference and tracking error at 100 Hz, commands,
+    /// and every 0.5 s a `/diagnostics` array with a plant status and a controller status
+    /// whose adaptive keys follow known laws of time (`prediction_error_rel_rms` is `n/a`
+    /// in the first status, as the node says before the arm moves).
+    fn write_bag(dir: &Path) {
+        let mut w = McapBagWriter::create(dir).unwrap();
+        let err = w
+            .add_topic::<JointState>(TrackingErrorTopic::NAME, &qos::<TrackingErrorTopic>())
+            .unwrap();
+        let rf = w
+            .add_topic::<JointState>(ReferenceTopic::NAME, &qos::<ReferenceTopic>())
+            .unwrap();
+        let cmd = w
+            .add_topic::<Float64MultiArray>(
+                EffortCommandsTopic::NAME,
+                &qos::<EffortCommandsTopic>(),
+            )
+            .unwrap();
+        let diag = w
+            .add_topic::<DiagnosticArray>(DiagnosticsTopic::NAME, &qos::<DiagnosticsTopic>())
+            .unwrap();
+        let names = vec!["joint1".to_string(), "joint2".to_string()];
+        for k in 0..300u64 {
+            let ns = k * 10_000_000;
+            let js = |p: Vec<f64>| JointState {
+                header: Header::new(Time::from_nanos(ns as i64), ""),
+                name: names.clone(),
+                position: p,
+                velocity: vec![0.0, 0.0],
+                effort: vec![],
+            };
+            w.write(rf, ns, &js(vec![-0.9, 1.9])).unwrap();
+            w.write(err, ns, &js(vec![1e-3, -1e-3])).unwrap();
+            let c = Float64MultiArray {
+                data: vec![10.0, -5.0],
+                ..Default::default()
+            };
+            w.write(cmd, ns, &c).unwrap();
+            if k % 50 == 0 {
+                let i = (k / 50) as f64;
+                let mut plant = DiagnosticStatus::new(DiagnosticStatus::OK, "plant", "");
+                plant.values = vec![KeyValue::new("gravity_mode", "ground")];
+                let mut ctl = DiagnosticStatus::new(DiagnosticStatus::OK, "controller", "");
+                let pred = if k == 0 {
+                    "n/a".to_string()
+                } else {
+                    format!("{:.6e}", 1.0 / (1.0 + i))
+                };
+                ctl.values = vec![
+                    KeyValue::new("farc_delta", format!("{:.6}", 1.0 - 0.01 * i)),
+                    KeyValue::new("farc_adaptive_max", format!("{:.6}", 3.0 * i)),
+                    KeyValue::new("saturated_fraction", format!("{:.4}", 0.1 * i)),
+                    KeyValue::new("farc_theta_u_max", format!("{:.6e}", 2.0 * i)),
+                    KeyValue::new("farc_theta_w_max", format!("{:.6e}", 0.5 * i)),
+                    KeyValue::new("farc_theta_u_norm", format!("{:.6e}", 3.0 * i)),
+                    KeyValue::new("farc_theta_w_norm", format!("{:.6e}", 0.7 * i)),
+                    KeyValue::new("farc_eps_hat_max", format!("{:.6e}", 1e-3 * i)),
+                    KeyValue::new("prediction_error_rel_rms", pred),
+                ];
+                let msg = DiagnosticArray {
+                    header: Header::new(Time::from_nanos(ns as i64), ""),
+                    status: vec![plant, ctl],
+                };
+                w.write(diag, ns, &msg).unwrap();
+            }
+        }
+        w.finish().unwrap();
+    }
+
+    /// `got` is `want` to the 7 significant digits the node prints.
+    fn near(got: Option<f64>, want: f64) {
+        let g = got.expect("a value");
+        assert!(
+            (g - want).abs() <= 1e-6 * want.abs().max(1e-3),
+            "{g} != {want}"
+        );
+    }
+
+    #[test]
+    fn the_controller_adaptive_state_and_prediction_error_come_out_of_diagnostics() {
+        let dir =
+            std::env::temp_dir().join(format!("farc-analysis-{}-adaptive", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        write_bag(&dir);
+        let report = analyse(&dir, &Options::default()).unwrap();
+        // One sample per controller status (the plant's status is not one).
+        assert_eq!(report.adaptive.len(), 6);
+        for (k, a) in report.adaptive.iter().enumerate() {
+            let i = k as f64;
+            assert!((a.t - 0.5 * i).abs() < 1e-9, "{}", a.t);
+            near(a.delta, 1.0 - 0.01 * i);
+            near(a.theta_u_max, 2.0 * i);
+            near(a.theta_w_max, 0.5 * i);
+            near(a.theta_u_norm, 3.0 * i);
+            near(a.theta_w_norm, 0.7 * i);
+            near(a.eps_hat_max, 1e-3 * i);
+            near(a.adaptive_max, 3.0 * i);
+            near(a.saturated_fraction, 0.1 * i);
+            let want = (k > 0).then(|| format!("{:.6e}", 1.0 / (1.0 + i)).parse().unwrap());
+            assert_eq!(a.prediction_error, want, "n/a is None, numbers parse");
+        }
+        // Each row carries the norms of the newest status at or before it.
+        let row = report.rows.iter().find(|r| r.t >= 1.25).unwrap();
+        near(Some(row.adaptive.theta_w_norm), 0.7 * 2.0);
+        near(Some(row.adaptive.delta), 1.0 - 0.02);
+        assert!(
+            report
+                .markdown()
+                .contains("| prediction_error | 5.0000e-1 |")
+        );
+        // The figure is drawn.
+        let png = dir.join("adaptive.png");
+        crate::plots::adaptive_figure(&png, "test", &[("bag", &report.adaptive)]).unwrap();
+        assert!(std::fs::metadata(&png).unwrap().len() > 10_000);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_bag_without_the_new_keys_has_samples_without_values() {
+        // Older nodes and the offline bag write only farc_delta and farc_adaptive_max.
+        let st = DiagnosticStatus {
+            values: vec![
+                KeyValue::new("farc_delta", "0.5"),
+                KeyValue::new("farc_adaptive_max", "2.0"),
+            ],
+            ..DiagnosticStatus::new(DiagnosticStatus::OK, "c", "")
+        };
+        let a = AdaptiveSample::from_status(1.0, &st).unwrap();
+        assert_eq!((a.delta, a.adaptive_max), (Some(0.5), Some(2.0)));
+        assert_eq!((a.theta_u_norm, a.prediction_error), (None, None));
+        let plant = DiagnosticStatus::new(DiagnosticStatus::OK, "p", "");
+        assert!(AdaptiveSample::from_status(1.0, &plant).is_none());
     }
 }

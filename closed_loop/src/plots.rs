@@ -295,3 +295,78 @@ pub fn base_figure(path: &Path, title: &str, runs: &[(&str, &[Row])]) -> Result<
         .collect();
     draw(path, title, &panels, 3, (1500, 450))
 }
+
+/// The controller's adaptive state and live prediction error over time (from its
+/// `/diagnostics`, one point per status) of one or more runs: `delta`; the Frobenius norms
+/// of `theta_u` (solid) and `theta_w` (dashed); their largest components; the largest
+/// robust-gain estimate; the fraction of periods at the torque limit; and the RMS relative
+/// prediction error of `U_hat + W_hat tau` (1 = predicts nothing). Missing values are left
+/// out.
+pub fn adaptive_figure(
+    path: &Path,
+    title: &str,
+    runs: &[(&str, &[crate::analysis::AdaptiveSample])],
+) -> Result<()> {
+    use crate::analysis::AdaptiveSample;
+    let colors = [BLUE, RED, GREEN, ORANGE];
+    let series = |label: String,
+                  c: usize,
+                  dashed: bool,
+                  s: &[AdaptiveSample],
+                  f: fn(&AdaptiveSample) -> Option<f64>| Series {
+        label,
+        color: colors[c % 4],
+        dashed,
+        points: s.iter().filter_map(|a| f(a).map(|v| (a.t, v))).collect(),
+    };
+    let one = |title: &str, y: &str, f: fn(&AdaptiveSample) -> Option<f64>| {
+        panel(
+            title,
+            y,
+            runs.iter()
+                .enumerate()
+                .map(|(c, (label, s))| series(label.to_string(), c, false, s, f))
+                .collect(),
+        )
+    };
+    let pair = |title: &str,
+                fu: fn(&AdaptiveSample) -> Option<f64>,
+                fw: fn(&AdaptiveSample) -> Option<f64>| {
+        panel(
+            title,
+            "",
+            runs.iter()
+                .enumerate()
+                .flat_map(|(c, (label, s))| {
+                    [
+                        series(format!("{label} theta_u"), c, false, s, fu),
+                        series(format!("{label} theta_w"), c, true, s, fw),
+                    ]
+                })
+                .collect(),
+        )
+    };
+    let panels = vec![
+        one("delta", "delta", |a| a.delta),
+        pair(
+            "||theta|| (Frobenius)",
+            |a| a.theta_u_norm,
+            |a| a.theta_w_norm,
+        ),
+        pair(
+            "largest |theta| component",
+            |a| a.theta_u_max,
+            |a| a.theta_w_max,
+        ),
+        one("largest robust-gain estimate", "eps_hat", |a| a.eps_hat_max),
+        one("periods at the torque limit", "fraction", |a| {
+            a.saturated_fraction
+        }),
+        one(
+            "prediction error |H[U_hat + W_hat tau] - H[qdd]| / |H[qdd]| (RMS, window)",
+            "relative",
+            |a| a.prediction_error,
+        ),
+    ];
+    draw(path, title, &panels, 2, (1400, 1200))
+}

@@ -4,7 +4,9 @@
 //! - `farc_bag analyze BAG [BAG ...] --out DIR`: per bag the tracking metrics per
 //!   ground/space phase, peak torques, the switch time, message rates and gaps (Markdown on
 //!   stdout, JSON with `--json`), and the figures: per bag the tracking figure of each phase
-//!   (the layout of the paper's Figs. 3–6), and one error figure of all bags (Fig. 7).
+//!   (the layout of the paper's Figs. 3–6), the controller's adaptive state and live
+//!   prediction error over time when its `/diagnostics` carry them (`*_adaptive.png`), and
+//!   one error figure of all bags (Fig. 7).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -168,6 +170,18 @@ fn analyze(
                 let png = dir.join(format!("{slug}_{}_{k}.png", p.mode));
                 let title = format!("{label} — {} [{:.1}, {:.1}) s", p.mode, p.from_s, p.to_s);
                 plots::tracking_figure(&png, &title, r.phase_rows(k))?;
+                eprintln!("wrote {}", png.display());
+            }
+            if r.adaptive
+                .iter()
+                .any(|a| a.fields().iter().any(|f| f.1.is_some()))
+            {
+                let png = dir.join(format!("{slug}_adaptive.png"));
+                plots::adaptive_figure(
+                    &png,
+                    &format!("{label} — adaptive state and prediction error"),
+                    &[(label.as_str(), &r.adaptive)],
+                )?;
                 eprintln!("wrote {}", png.display());
             }
             if r.rows.iter().any(|row| row.base != [0.0; 3]) {
