@@ -61,7 +61,12 @@ fn bounds(panel: &Panel) -> ((f64, f64), (f64, f64)) {
         return ((0.0, 1.0), (-1.0, 1.0));
     }
     let pad = |(a, b): (f64, f64)| {
-        let span = (b - a).abs().max(1e-12);
+        let span = (b - a).abs();
+        if span <= 1e-12 * a.abs().max(b.abs()).max(1.0) {
+            // A flat line: a visible band around it, not a range of rounding errors.
+            let h = (0.05 * a.abs()).max(0.05);
+            return (a - h, b + h);
+        }
         (a - 0.05 * span, b + 0.05 * span)
     };
     let (mut xr, mut yr) = (pad(xr), pad(yr));
@@ -96,10 +101,15 @@ pub fn draw(
             .x_label_area_size(36)
             .y_label_area_size(70)
             .build_cartesian_2d(x0..x1, y0..y1)?;
+        // Enough decimals on y for ticks ~span/20 apart to differ (delta near 1 moves by
+        // 1e-5), none wasted on wide ranges.
+        let decimals = (-((y1 - y0) / 20.0).log10()).ceil().clamp(0.0, 12.0) as usize;
+        let y_fmt = move |v: &f64| format!("{v:.decimals$}");
         chart
             .configure_mesh()
             .x_desc(&panel.x_label)
             .y_desc(&panel.y_label)
+            .y_label_formatter(&y_fmt)
             .label_style((FONT, 13))
             .axis_desc_style((FONT, 14))
             .light_line_style(RGBColor(235, 235, 235))
@@ -298,7 +308,7 @@ pub fn base_figure(path: &Path, title: &str, runs: &[(&str, &[Row])]) -> Result<
 
 /// The controller's adaptive state and live prediction error over time (from its
 /// `/diagnostics`, one point per status) of one or more runs: `delta`; the Frobenius norms
-/// of `theta_u` (solid) and `theta_w` (dashed); their largest components; the largest
+/// of `theta_u` and `theta_w`; their largest components; the largest
 /// robust-gain estimate; the fraction of periods at the torque limit; and the RMS relative
 /// prediction error of `U_hat + W_hat tau` (1 = predicts nothing). Missing values are left
 /// out.
@@ -339,8 +349,8 @@ pub fn adaptive_figure(
                 .enumerate()
                 .flat_map(|(c, (label, s))| {
                     [
-                        series(format!("{label} theta_u"), c, false, s, fu),
-                        series(format!("{label} theta_w"), c, true, s, fw),
+                        series(format!("{label} theta_u"), 2 * c, false, s, fu),
+                        series(format!("{label} theta_w"), 2 * c + 1, false, s, fw),
                     ]
                 })
                 .collect(),

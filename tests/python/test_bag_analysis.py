@@ -10,11 +10,14 @@
    orbit) and the offline run of the same scenario (same switch time on the plant's clock,
    same torque limit), both analysed by ``farc_bag analyze --json``: the switch is found, the
    rates are the nodes', and live and offline agree within the tolerance real time allows.
+4. A live bag's controller ``/diagnostics``: ``farc_bag analyze`` gives the adaptive norms, the
+   saturated fraction and the live prediction error over time, and plots them.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import signal
@@ -209,3 +212,51 @@ def test_live_and_offline_bags_give_the_same_metrics(launch, peer, tmp_path, too
         assert g_live["tau_peak"][j] >= 0.5 * g_off["tau_peak"][j], report
     assert s_live["settled"]["task_rms"] == pytest.approx(s_off["settled"]["task_rms"], abs=1e-3), report
     print("\n[live vs offline] " + "\n[live vs offline] ".join(report))
+
+
+@pytest.mark.timeout(120)
+def test_live_bag_gives_the_adaptive_state_and_prediction_error_over_time(launch, peer, tmp_path, tools):
+    """4. A live run recorded by ``record.py`` (the controller's ``/diagnostics`` every 0.2 s):
+    ``farc_bag analyze`` finds one adaptive sample per controller status, with every
+    adaptive norm, the saturated fraction and the prediction error as finite numbers (the
+    arm moves on the circle, so the error is defined after the first window), ``delta``
+    within its bounds, and draws ``*_adaptive.png``."""
+    bag = tmp_path / "live"
+    topics = [nodes.REFERENCE, nodes.TRACKING_ERROR, nodes.COMMANDS, nodes.DIAGNOSTICS]
+    rec = subprocess.Popen(
+        [sys.executable, str(nodes.REPO / "launch_scripts" / "record.py"), "-o", str(bag), "--topics", *topics],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
+    )
+    lines: list[str] = []
+    threading.Thread(target=lambda: lines.extend(ln.rstrip() for ln in rec.stdout), daemon=True).start()
+    try:
+        peer.spin_for(2.0)
+        launch.plant()
+        launch.controller(nodes.LIMITED | {"diagnostics_period": 0.2})
+        peer.spin_until(
+            lambda: set(topics) <= {ln.split()[2] for ln in list(lines) if ln.startswith("record: + ")}, 20, "recorder subscribed"
+        )
+        peer.spin_for(6.0)
+    finally:
+        rec.send_signal(signal.SIGINT)
+        rec.wait(20)
+    assert rec.returncode == 0, "\n".join(lines)
+    out = tmp_path / "figs"
+    report = analyse(tools, bag, tmp_path, "--out", out, "--label", "live")
+    samples = report["adaptive"]
+    diag = {t["topic"]: t for t in report["topics"]}[nodes.DIAGNOSTICS]
+    # Both nodes publish /diagnostics; only the controller's statuses are samples.
+    assert 20 <= len(samples) <= diag["count"], (len(samples), diag["count"])
+    assert all(b["t"] > a["t"] for a, b in zip(samples, samples[1:]))
+    for s in samples:
+        for key in ("delta", "theta_u_max", "theta_w_max", "theta_u_norm", "theta_w_norm", "eps_hat_max", "saturated_fraction"):
+            assert s[key] is not None and math.isfinite(s[key]) and s[key] >= 0, (key, s)
+        assert 1e-3 <= s["delta"] <= 1.0, s
+        assert s["saturated_fraction"] <= 1.0, s
+    # The prediction error: a number once the arm has moved for a window (2 s).
+    late = [s["prediction_error"] for s in samples if s["t"] > samples[0]["t"] + 3.0]
+    assert late and all(p is not None and math.isfinite(p) and p >= 0 for p in late), late
+    png = out / "live_adaptive.png"
+    assert png.exists() and png.stat().st_size > 10_000
+    print(f"\n[adaptive] {len(samples)} samples; prediction error {late[0]:.3g} .. {late[-1]:.3g};"
+          f" theta_w_norm {samples[0]['theta_w_norm']:.3g} -> {samples[-1]['theta_w_norm']:.3g}")
