@@ -179,6 +179,31 @@ def test_pd_space_torque_is_kp_e_plus_kd_ed_by_name(launch, peer, joints):
     drv.stop()
 
 
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("g", [9.81, 1.62], ids=["earth", "moon"])
+def test_pd_gravity_term_is_that_of_the_configured_gravity(launch, peer, g):
+    """PD on the ground, holding its (constant) reference exactly: the torque is the gravity
+    term alone, ``G(q)`` of Table 1's arm with the gravity the ``pd.gravity`` parameter
+    gives (the plant's gravity is not the controller's to read): Earth by default, the
+    Moon's 1.62 m/s^2 when told. ``G_2 = g m_2 a_2 cos(q1 + q2)``, ``G_1 = g (m_1 a_1 cos q1
+    + m_2 (l_1 cos q1 + a_2 cos(q1 + q2)))`` with m = (4, 3) kg, a = 0.5 m, l_1 = 1 m."""
+    q = (0.3, 0.4)
+    drv = Driver(peer, lambda: joint_state(["joint1", "joint2"], q, [0.0, 0.0]))
+    params = {"controller": "pd", "gravity_mode": "ground", "trajectory.kind": "hold", "trajectory.hold_q": list(q)}
+    if g != 9.81:
+        params["pd.gravity"] = [0.0, -g]
+    launch.controller(params | nodes.STEADY)
+    drv.start()
+    drv.wait_commands(lambda m: abs(m.data[1]) > 1e-3, 15, "a gravity torque")
+    peer.spin_for(0.3)
+    drv.stop()
+    g2 = g * 3.0 * 0.5 * math.cos(q[0] + q[1])
+    g1 = g * (4.0 * 0.5 * math.cos(q[0]) + 3.0 * (math.cos(q[0]) + 0.5 * math.cos(q[0] + q[1])))
+    last = list(drv.commands.msgs[-1].data)
+    assert last == pytest.approx([g1, g2], abs=1e-9), (last, [g1, g2])
+    print(f"\n[pd gravity {g}] tau = {last}")
+
+
 # --- 4. Bad input to the controller -------------------------------------------------------
 
 GOOD_Q = [0.5, 0.9]

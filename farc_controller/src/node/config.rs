@@ -5,6 +5,7 @@
 //! descriptions and ranges. Read-only parameters can only be set at start-up
 //! (`--ros-args -p name:=value` or `--params-file`).
 
+use farc_controller::pd::GravityLink;
 use farc_controller::trajectory::{Circle, Elbow, JointHold};
 use farc_controller::{FarcParams, FuzzyConfig, PdParams, Robustness, TrajectoryConfig};
 use ros_node::params::{ParamDecl, ParameterStore, Validator};
@@ -192,6 +193,30 @@ pub fn declarations() -> Vec<ParamDecl> {
         // PD baseline.
         ParamDecl::new("pd.kp", da(&pd.kp), "PD proportional gain per joint [N m/rad] (paper: 250).").float_range(0.0, big, 0.0),
         ParamDecl::new("pd.kd", da(&pd.kd), "PD derivative gain per joint [N m s/rad] (paper: 25).").float_range(0.0, big, 0.0),
+        // The PD's own gravity model (it is a model-based baseline): it cannot read the
+        // plant's arm file or `gravity`, so it is told them, as the offline runner does
+        // (closed_loop::cases::pd_gravity_model).
+        ParamDecl::new(
+            "pd.gravity",
+            da(&pd.gravity_model.gravity),
+            "Gravity the PD's gravity term compensates, in the arm's base frame [m/s^2] (x, y): set it to the plant's (its `gravity` parameter or arm file, rotated by the base's mount attitude); Moon [0, -1.62], Mars [0, -3.71].",
+        ),
+        ParamDecl::new(
+            "pd.link_masses",
+            da(&pd.gravity_model.links.iter().map(|l| l.mass).collect::<Vec<_>>()),
+            "Link masses of the PD's gravity model, base to tip [kg] (Table 1: 4, 3); one per joint.",
+        )
+        .float_range(0.0, big, 0.0),
+        ParamDecl::new(
+            "pd.link_com",
+            da(&pd.gravity_model.links.iter().map(|l| l.a).collect::<Vec<_>>()),
+            "Joint to centre of mass of each link of the PD's gravity model [m] (Table 1: 0.5, 0.5); one per joint.",
+        ),
+        ParamDecl::new(
+            "pd.link_lengths",
+            da(&pd.gravity_model.links.iter().map(|l| l.length).collect::<Vec<_>>()),
+            "Joint to next joint of each link of the PD's gravity model [m] (Table 1: 1, 1); one per joint.",
+        ),
         // Trajectory.
         ParamDecl::new("trajectory.kind", s("circle"), "Reference: circle (Table 2, task space via IK) or hold (constant joint target).")
             .constraints("one of: circle, hold")
@@ -383,13 +408,37 @@ impl Config {
         pd.kd = per_joint("pd.kd", get_fa(src, "pd.kd")?, n)?;
         pd.torque_limit = limit;
         pd.gravity_compensation = gravity_mode == GravityMode::Ground;
-        if pd.gravity_model.links.len() != n {
-            // The PD's gravity model is Table 1's two-link arm.
+        let g = get_fa(src, "pd.gravity")?;
+        if g.len() != 2 {
+            return Err(format!(
+                "parameter 'pd.gravity' needs two values (x, y) [m/s^2], got {}",
+                g.len()
+            ));
+        }
+        pd.gravity_model.gravity = [g[0], g[1]];
+        let (masses, com, lengths) = (
+            get_fa(src, "pd.link_masses")?,
+            get_fa(src, "pd.link_com")?,
+            get_fa(src, "pd.link_lengths")?,
+        );
+        if [masses.len(), com.len(), lengths.len()] == [n; 3] {
+            pd.gravity_model.links = (0..n)
+                .map(|i| GravityLink {
+                    a: com[i],
+                    length: lengths[i],
+                    mass: masses[i],
+                })
+                .collect();
+        } else {
             if controller == ControllerKind::Pd && gravity_mode == GravityMode::Ground {
                 return Err(format!(
-                    "the PD baseline's gravity model is the paper's 2-link arm; with {n} joints use gravity_mode 'space' or controller 'farc'"
+                    "the PD baseline's gravity model needs one value per joint ({n}) in pd.link_masses, pd.link_com and pd.link_lengths (got {}, {}, {}); or use gravity_mode 'space' or controller 'farc'",
+                    masses.len(),
+                    com.len(),
+                    lengths.len()
                 ));
             }
+            // Not used: a placeholder of the right size, no gravity term.
             pd.gravity_model.links = vec![pd.gravity_model.links[0]; n];
             pd.gravity_compensation = false;
         }
@@ -526,6 +575,78 @@ mod tests {
         let c = Config::from_source(&st).unwrap();
         assert_eq!(c.controller, ControllerKind::FarcPrinted);
         assert_eq!(c.farc, FarcParams::paper_as_printed(2));
+    }
+
+    #[test]
+    fn the_pd_gravity_term_uses_the_configured_gravity_and_links() {
+        use farc_controller::{PdController, RefSample};
+        let tau_at = |overrides: Vec<(String, V)>| {
+            let mut o = vec![("controller".to_string(), s("pd"))];
+            o.extend(overrides);
+            let c = Config::from_source(&store(o)).unwrap();
+            let mut pd = PdController::new(c.pd).unwrap();
+            // On the reference at rest: the torque is the gravity term alone.
+            let q = [0.3, 0.4];
+            let r = RefSample {
+                q: q.to_vec(),
+                qd: vec![0.0; 2],
+                qdd: vec![0.0; 2],
+            };
+            pd.step(&q, &[0.0; 2], &r).unwrap().tau.clone()
+        };
+        let earth = tau_at(vec![]);
+        // Table 1 arm, Earth: G_2 = g m_2 a_2 cos(q1 + q2), G_1 adds link 1 and m_2 l_1 cos q1.
+        let g2 = 9.81 * 3.0 * 0.5 * (0.7f64).cos();
+        let g1 =
+            9.81 * (4.0 * 0.5 * (0.3f64).cos() + 3.0 * ((0.3f64).cos() + 0.5 * (0.7f64).cos()));
+        assert!(
+            (earth[1] - g2).abs() < 1e-9 && (earth[0] - g1).abs() < 1e-9,
+            "{earth:?}"
+        );
+        let moon = tau_at(vec![("pd.gravity".into(), da(&[0.0, -1.62]))]);
+        for i in 0..2 {
+            assert!(
+                (moon[i] - earth[i] * 1.62 / 9.81).abs() < 1e-9,
+                "{moon:?} {earth:?}"
+            );
+        }
+        let heavy = tau_at(vec![("pd.link_masses".into(), da(&[4.0, 4.5]))]);
+        assert!((heavy[1] - g2 * 1.5).abs() < 1e-9, "{heavy:?}");
+    }
+
+    #[test]
+    fn a_three_joint_pd_needs_three_links_in_its_gravity_model() {
+        let three = |links: bool| {
+            let mut o = vec![
+                ("controller".to_string(), s("pd")),
+                (
+                    "joints".to_string(),
+                    V::StringArray(vec!["a".into(), "b".into(), "c".into()]),
+                ),
+                ("torque_limit".to_string(), da(&[0.0; 3])),
+                ("pd.kp".to_string(), da(&[250.0; 3])),
+                ("pd.kd".to_string(), da(&[25.0; 3])),
+                ("farc.alpha".to_string(), da(&[500.0; 3])),
+                ("farc.lambda".to_string(), da(&[50.0; 3])),
+                (
+                    "fuzzy.inputs".to_string(),
+                    V::IntegerArray(vec![0, 1, 2, 3, 4, 5]),
+                ),
+                ("trajectory.kind".to_string(), s("hold")),
+                ("trajectory.hold_q".to_string(), da(&[0.0; 3])),
+            ];
+            if links {
+                o.push(("pd.link_masses".into(), da(&[4.0, 3.0, 1.0])));
+                o.push(("pd.link_com".into(), da(&[0.5, 0.5, 0.2])));
+                o.push(("pd.link_lengths".into(), da(&[1.0, 1.0, 0.4])));
+            }
+            Config::from_source(&store(o))
+        };
+        let err = three(false).unwrap_err();
+        assert!(err.contains("pd.link_masses"), "{err}");
+        let c = three(true).unwrap();
+        assert!(c.pd.gravity_compensation);
+        assert_eq!(c.pd.gravity_model.links[2].mass, 1.0);
     }
 
     #[test]
