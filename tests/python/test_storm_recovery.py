@@ -24,8 +24,14 @@ Inf, arrays of the wrong length, unknown joint names). What the test asserts:
   25–250 after; the test states what the default law guarantees, not what a learning law
   should do);
 * ``/diagnostics`` carries the adaptive norms and the live prediction error in every status
-  (a finite number or ``n/a``), and the window's ``saturated_fraction`` falls back with the
-  commands.
+  (a finite number or ``n/a``), and its ``saturated_fraction`` over the window agrees with the
+  commands (under 5 %).
+
+Measured (2026-12-18, 20 runs on the shared 2-core machine): with a load average up to ~6 every
+run met the limit and tracking criteria (0–3 % at the limit, error 0.8–1.7x) except one during
+a cargo build on the same cores (96 % at the limit, error 0.87 rad: it did not recover); at load
+7–9 (other builds) 5 of 9 runs failed them (3–35 % at the limit, error up to 4.7x), with bursts
+at the limit 7–13 s after the storm that runs without a storm also show at that load.
 
 The measured numbers are printed (``-s``) so that a failure says by how much.
 """
@@ -218,5 +224,8 @@ def test_storm_of_bad_states_recovers_without_ratcheting(launch, peer):
             assert math.isfinite(float(d[key])), (key, d[key])
         p = num(d, "prediction_error_rel_rms")
         assert p is None or (math.isfinite(p) and p >= 0), d["prediction_error_rel_rms"]
-    assert float(d_end["saturated_fraction"]) < 0.05, report
+    # The node's own count agrees: its saturated_fraction over the window's statuses (each
+    # over one diagnostics period, 0.5 s) averages under 5 % too.
+    sat = [float(kv(st)["saturated_fraction"]) for t, st in statuses if post[0] + 0.5 <= t <= post[1] + 0.5]
+    assert sat and sum(sat) / len(sat) < 0.05, (sat, report)
     assert num(d_end, "prediction_error_rel_rms") is not None, report
