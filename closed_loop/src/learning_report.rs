@@ -63,7 +63,7 @@ fn verdict(s: &RunSummary) -> String {
 }
 
 /// Run `jobs` on all cores, keeping their order.
-fn parallel(jobs: Vec<Box<dyn FnOnce() -> Result<String> + Send>>) -> Result<Vec<String>> {
+fn parallel(jobs: Vec<Job>) -> Result<Vec<String>> {
     let cores = thread::available_parallelism().map_or(1, |n| n.get());
     let mut out: Vec<Option<Result<String>>> = (0..jobs.len()).map(|_| None).collect();
     let queue = std::sync::Mutex::new(jobs.into_iter().enumerate().collect::<Vec<_>>());
@@ -101,6 +101,8 @@ fn scenario(schedule: Schedule, duration: f64, noise_scale: f64, seed: u64) -> S
 }
 
 type Job = Box<dyn FnOnce() -> Result<String> + Send>;
+/// A named change of the paper's scenario.
+type Variation = (&'static str, Box<dyn Fn(&mut Scenario) + Send + Sync>);
 
 /// Section 1: the prediction error along the run, and U_hat, W_hat against the truth.
 fn learning_jobs() -> Vec<Job> {
@@ -350,7 +352,7 @@ fn recovery_jobs() -> Vec<Job> {
 /// Section 6: trajectories, gravities and an arm it was not tuned on.
 fn transfer_jobs() -> Vec<Job> {
     let mut jobs: Vec<Job> = Vec::new();
-    let cases: Vec<(&'static str, Box<dyn Fn(&mut Scenario) + Send + Sync>)> = vec![
+    let cases: Vec<Variation> = vec![
         ("circle (Table 2)", Box::new(|_sc: &mut Scenario| {})),
         (
             "figure-eight",

@@ -692,6 +692,9 @@ mod tests {
             s: 0.0,
             adaptive_max: 0.0,
             adaptive: AdaptiveNorms::default(),
+            qdd_err2: f64::NAN,
+            qdd_true2: f64::NAN,
+            stiffness: f64::NAN,
         }
     }
 
