@@ -117,13 +117,23 @@ def num(d: dict, key: str) -> float | None:
     return None if v == "n/a" else float(v)
 
 
+#: farc-learning keeps every rule's W_k symmetric with eigenvalues in [w_min, w_max]
+#: (farc_controller::law::LEARNING_W_MAX): each entry is within w_max.
+LEARNING_W_MAX = 20.0
+
+
 @pytest.mark.timeout(120)
-def test_storm_of_bad_states_recovers_without_ratcheting(launch, peer):
+@pytest.mark.parametrize("controller", ["farc", "farc-learning"])
+def test_storm_of_bad_states_recovers_without_ratcheting(launch, peer, controller):
+    """Both FARC variants that claim boundedness; for ``farc-learning`` the "no ratchet" check
+    on theta is its model's: the prediction error after the storm is no worse than before it
+    (its outlier gate keeps the storm out of the model, docs/paper-notes.md L3), instead of
+    theta only shrinking (a learning law keeps learning after the storm)."""
     commands = peer.record(Float64MultiArray, nodes.COMMANDS, 1000)
     errors = peer.record(JointState, nodes.TRACKING_ERROR, 100)
     peer.watch_diagnostics()
     plant = launch.plant()
-    launch.controller(nodes.LIMITED | {"diagnostics_period": 0.5})
+    launch.controller(nodes.LIMITED | {"diagnostics_period": 0.5, "controller": controller})
     peer.spin_until(lambda: len(errors) > 0, 20, "the closed loop's first tracking error")
     peer.spin_for(2.0 + WINDOW_S)  # the start-up transient, then the pre-storm window
     storm_pub = peer.publisher(JointState, nodes.JOINT_STATES, 10)
@@ -212,11 +222,18 @@ def test_storm_of_bad_states_recovers_without_ratcheting(launch, peer):
     # growing once the storm is over: from 1 s after the storm to the end it only shrinks
     # (2 % for rounding of the printed values and adaptation along the circle).
     after = [kv(st) for t, st in statuses if t >= t_end + 1.0]
-    for key in ("farc_theta_u_norm", "farc_theta_w_norm"):
-        first, last = float(after[0][key]), float(d_end[key])
-        assert last <= 1.02 * first, f"{key} grew after the storm: {first} -> {last}{report}"
+    if controller == "farc":
+        for key in ("farc_theta_u_norm", "farc_theta_w_norm"):
+            first, last = float(after[0][key]), float(d_end[key])
+            assert last <= 1.02 * first, f"{key} grew after the storm: {first} -> {last}{report}"
+        assert float(d_end["farc_theta_w_max"]) <= THETA_W_BOX, report
+    else:
+        # The model survived the storm: it predicts at least as well as just before it
+        # (it had learned for ~7 s then; 1.5x for the window's own variation).
+        p_pre, p_end = num(before, "prediction_error_rel_rms"), num(d_end, "prediction_error_rel_rms")
+        assert p_pre is not None and p_end is not None and p_end <= 1.5 * p_pre, report
+        assert float(d_end["farc_theta_w_max"]) <= LEARNING_W_MAX, report
     assert float(d_end["farc_theta_u_max"]) <= THETA_U_BOX, report
-    assert float(d_end["farc_theta_w_max"]) <= THETA_W_BOX, report
     # Diagnostics: every status has the new keys, numbers finite.
     for _, st in statuses:
         d = kv(st)

@@ -19,6 +19,10 @@ pub enum ControllerKind {
     /// FARC exactly as printed (Eqs. 29-34, Table 2's epsilon = 0.001, no projections);
     /// the other `farc.*` gains apply.
     FarcPrinted,
+    /// The learning variant (`FarcParams::learning_for` the node's trajectory: composite
+    /// adaptation, W_hat kept positive definite, beta Lambda = 2000); the `farc.*` and
+    /// `fuzzy.*` parameters do not apply.
+    FarcLearning,
     Pd,
 }
 
@@ -81,8 +85,8 @@ pub fn declarations() -> Vec<ParamDecl> {
     let c = Circle::default();
     let big = 1e9;
     vec![
-        ParamDecl::new("controller", s("farc"), "Control law: farc (fuzzy adaptive robust, the default variant: bounded by construction), farc-printed (Eqs. 29-34 exactly as printed, Table 2's epsilon = 0.001, no projections; farc.delta_min, eps_hat_max, theta_max, theta_leakage, freeze_when_saturated and epsilon do not apply) or pd (the paper's PD baseline).")
-            .constraints("one of: farc, farc-printed, pd"),
+        ParamDecl::new("controller", s("farc"), "Control law: farc (fuzzy adaptive robust, the default variant: bounded by construction), farc-printed (Eqs. 29-34 exactly as printed, Table 2's epsilon = 0.001, no projections; farc.delta_min, eps_hat_max, theta_max, theta_leakage, freeze_when_saturated and epsilon do not apply), farc-learning (composite adaptation on the prediction error, W_hat kept positive definite, fuzzy sets over the trajectory's range, beta Lambda = 2000 N m/rad: docs/paper-notes.md, L1-L9; the farc.* and fuzzy.* parameters do not apply) or pd (the paper's PD baseline).")
+            .constraints("one of: farc, farc-printed, farc-learning, pd"),
         ParamDecl::new(
             "gravity_mode",
             s("ground"),
@@ -347,10 +351,11 @@ impl Config {
         let controller = match get_s(src, "controller")?.as_str() {
             "farc" => ControllerKind::Farc,
             "farc-printed" => ControllerKind::FarcPrinted,
+            "farc-learning" => ControllerKind::FarcLearning,
             "pd" => ControllerKind::Pd,
             other => {
                 return Err(format!(
-                    "controller must be 'farc', 'farc-printed' or 'pd', got '{other}'"
+                    "controller must be 'farc', 'farc-printed', 'farc-learning' or 'pd', got '{other}'"
                 ));
             }
         };
@@ -406,7 +411,7 @@ impl Config {
         let mut pd = PdParams::paper();
         pd.kp = per_joint("pd.kp", get_fa(src, "pd.kp")?, n)?;
         pd.kd = per_joint("pd.kd", get_fa(src, "pd.kd")?, n)?;
-        pd.torque_limit = limit;
+        pd.torque_limit = limit.clone();
         pd.gravity_compensation = gravity_mode == GravityMode::Ground;
         let g = get_fa(src, "pd.gravity")?;
         if g.len() != 2 {
@@ -479,6 +484,12 @@ impl Config {
             }
         };
         trajectory.validate(n).map_err(|e| e.to_string())?;
+        if controller == ControllerKind::FarcLearning {
+            // Its fuzzy partition follows the reference's range (docs/paper-notes.md, L5).
+            farc = FarcParams::learning_for(&trajectory);
+            farc.torque_limit = limit;
+            farc.validate().map_err(|e| e.to_string())?;
+        }
         Ok(Config {
             controller,
             gravity_mode,
@@ -564,6 +575,11 @@ mod tests {
         assert!(check("farc.alpha", da(&[500.0])).contains("farc.alpha"));
         assert!(check("torque_limit", da(&[1.0, 2.0, 3.0])).contains("torque_limit"));
         assert!(check("controller", s("lqr")).contains("controller"));
+        let c =
+            Config::from_source(&store(vec![("controller".into(), s("farc-learning"))])).unwrap();
+        assert_eq!(c.controller, ControllerKind::FarcLearning);
+        assert!(c.farc.composite.is_some() && c.farc.w_spd.is_some());
+        assert_eq!(c.farc.fuzzy_w.inputs, vec![0, 1], "W_hat on q only");
     }
 
     #[test]

@@ -475,6 +475,7 @@ pub fn diagnostics_message(
             match snap.controller {
                 ControllerKind::Farc => "farc",
                 ControllerKind::FarcPrinted => "farc-printed",
+                ControllerKind::FarcLearning => "farc-learning",
                 ControllerKind::Pd => "pd",
             },
         ),
@@ -730,7 +731,18 @@ impl ControlLoop {
         match Config::from_source(store) {
             Ok(cfg) => {
                 if let Err(e) = self.farc.set_params(cfg.farc.clone()) {
-                    log::error!("FARC parameters not applied: {e}");
+                    // A change of the law's structure (farc <-> farc-learning, or the
+                    // learning variant's partition after a trajectory change): the law
+                    // restarts from its initial adaptive state, and says so.
+                    match FarcLaw::new(cfg.farc.clone()) {
+                        Ok(law) => {
+                            log::warn!(
+                                "FARC law rebuilt ({e}): its adaptive state restarts from the initial one"
+                            );
+                            self.farc = law;
+                        }
+                        Err(e2) => log::error!("FARC parameters not applied: {e}; {e2}"),
+                    }
                 }
                 let mut pd = cfg.pd.clone();
                 pd.gravity_compensation = cfg.gravity_mode == GravityMode::Ground;
@@ -748,13 +760,14 @@ impl ControlLoop {
     fn step(&mut self, t: f64, dt: f64) {
         self.trajectory.sample(t, &mut self.reference);
         let result = match self.cfg.controller {
-            ControllerKind::Farc | ControllerKind::FarcPrinted => self
-                .farc
-                .step(&self.q, &self.qd, &self.reference, dt)
-                .map(|terms| {
-                    self.tau.copy_from_slice(terms.tau.as_slice());
-                    terms.saturated
-                }),
+            ControllerKind::Farc | ControllerKind::FarcPrinted | ControllerKind::FarcLearning => {
+                self.farc
+                    .step(&self.q, &self.qd, &self.reference, dt)
+                    .map(|terms| {
+                        self.tau.copy_from_slice(terms.tau.as_slice());
+                        terms.saturated
+                    })
+            }
             ControllerKind::Pd => self
                 .pd
                 .step(&self.q, &self.qd, &self.reference)

@@ -103,6 +103,7 @@ fn main() -> Result<()> {
         match cfg.controller {
             config::ControllerKind::Farc => "FARC",
             config::ControllerKind::FarcPrinted => "FARC (as printed)",
+            config::ControllerKind::FarcLearning => "FARC (learning)",
             config::ControllerKind::Pd => "PD",
         },
         cfg.rate_hz,
