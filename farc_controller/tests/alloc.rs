@@ -44,6 +44,8 @@ fn farc_step_allocates_nothing() {
         FarcParams::paper(2),
         FarcParams::paper_as_printed(2),
         FarcParams::table2(2),
+        // Composite filters, the SPD projection and the outlier gate included.
+        FarcParams::learning(2),
     ] {
         let circle = Circle::default();
         let mut law = FarcLaw::new(params).unwrap();
