@@ -377,6 +377,17 @@ fn transfer_jobs() -> Vec<Job> {
                 sc.arm.links[1].inertia *= 1.5;
             }),
         ),
+        (
+            "3-link arm (`three_link_arm.toml`, joint sinusoid)",
+            Box::new(|sc: &mut Scenario| {
+                sc.arm = plant_sim::ArmParams::from_toml_str(include_str!(
+                    "../../plant_sim/config/three_link_arm.toml"
+                ))
+                .expect("the example arm file parses");
+                sc.trajectory = crate::cases::trajectory_for(3);
+                sc.initial_error = vec![0.0; 3];
+            }),
+        ),
     ];
     let cases = std::sync::Arc::new(cases);
     for k in 0..cases.len() {
@@ -496,7 +507,12 @@ pub fn report() -> Result<String> {
         (
             "## 6. Transfer: trajectories, gravities and an arm the parameters were not chosen on (study's noise, \
              120 s; RMS and prediction over [60, 120] s)\n\n\
-             The partition follows each reference's range (`FarcParams::learning_for`); every other parameter is the same.\n\n\
+             The partition follows each reference's range (`FarcParams::learning_for`); every other parameter is the same. \
+             The waypoint tour ends at 10 s and then holds its last point: over [60, 120] s the arm is at rest, \
+             |q̈| ≈ 0 and the relative prediction error means little there. With the study's noise the prediction \
+             error has a floor of ~0.13: the true q̈ contains the response to the noise fed back through β, which \
+             a model that is not exact in W cannot predict sample by sample (without noise: §1). The 3-link arm's \
+             partition has 5³·3³ = 3375 rules for Û and 125 for Ŵ.\n\n\
              | case | model | learning: task RMS (mm) | prediction | peak τ1 / τ2 (N·m) | run | default FARC: task RMS (mm) | run |\n\
              |---|---|---|---|---|---|---|---|"
                 .into(),
