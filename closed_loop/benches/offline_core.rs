@@ -54,10 +54,7 @@ fn farc_step(c: &mut Criterion) {
     for (name, params) in [
         ("default_n2_81rules", FarcParams::paper(2)),
         ("as_printed_n2_81rules", FarcParams::paper_as_printed(2)),
-        (
-            "learning_n2_225_25rules",
-            FarcParams::learning(2),
-        ),
+        ("learning_n2_225_25rules", FarcParams::learning(2)),
     ] {
         let warm = warm_law(params);
         g.bench_function(name, |b| b.iter_custom(|iters| time_farc(&warm, iters)));
