@@ -721,9 +721,7 @@ pub fn analyse(path: &Path, opts: &Options) -> Result<Report, AnalysisError> {
                 eps_hat_max: farc("farc_eps_hat_max"),
                 delta: farc("farc_delta"),
             },
-            qdd_err2: f64::NAN,
-            qdd_true2: f64::NAN,
-            stiffness: f64::NAN,
+            analysis: None,
         });
     }
     if rows.is_empty() {

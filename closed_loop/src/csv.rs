@@ -152,9 +152,7 @@ mod tests {
                 s: v(9 + 5 * n),
                 adaptive_max: v(10 + 5 * n),
                 adaptive: AdaptiveNorms::default(),
-                qdd_err2: f64::NAN,
-                qdd_true2: f64::NAN,
-                stiffness: f64::NAN,
+                analysis: None,
             };
             w.write(&row).unwrap();
             rows.push((row, chunk.to_vec()));

@@ -24,9 +24,9 @@ pub struct Metrics {
     /// of `limit`, if one was given to [`MetricsAcc::with_limit`]).
     pub saturated_fraction: f64,
     /// RMS relative prediction error `sqrt(sum |qdd_hat - qdd|^2 / sum |qdd|^2)` (rows
-    /// with `Row::qdd_true2`; NaN without).
+    /// with `Row::analysis`; NaN without).
     pub qdd_rel: f64,
-    /// Largest `Row::stiffness` [N m/rad] (NaN without).
+    /// Largest `RowAnalysis::stiffness` [N m/rad] (NaN without).
     pub stiffness_max: f64,
 }
 
@@ -88,15 +88,13 @@ impl MetricsAcc {
         if row.tau.iter().any(|t| t.abs() >= self.limit - 1e-9) {
             m.saturated_fraction += 1.0;
         }
-        if row.qdd_true2.is_finite() {
-            self.qdd_err2 += row.qdd_err2;
-            self.qdd_true2 += row.qdd_true2;
-        }
-        if row.stiffness.is_finite() {
+        if let Some(a) = row.analysis {
+            self.qdd_err2 += a.qdd_err2;
+            self.qdd_true2 += a.qdd_true2;
             m.stiffness_max = if m.stiffness_max.is_nan() {
-                row.stiffness
+                a.stiffness
             } else {
-                m.stiffness_max.max(row.stiffness)
+                m.stiffness_max.max(a.stiffness)
             };
         }
     }

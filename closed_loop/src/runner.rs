@@ -233,14 +233,20 @@ pub struct Row {
     pub adaptive_max: f64,
     /// FARC: the sizes of its adaptive state after this period's update. PD: zeros.
     pub adaptive: AdaptiveNorms,
-    /// With `Scenario::analyze_approximation` (FARC): the law's acceleration prediction
-    /// against the plant's truth for the torque applied this period,
-    /// `|U_hat(x) + W_hat(x) tau - qdd|^2` and `|qdd|^2` with `qdd = U + W tau` of Eq. (8)
-    /// at the true state [(rad/s^2)^2]. NaN otherwise.
+    /// With `Scenario::analyze_approximation`, for FARC: the law against the plant's
+    /// truth this period. `None` otherwise.
+    pub analysis: Option<RowAnalysis>,
+}
+
+/// One period of a FARC law measured against the plant's truth.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RowAnalysis {
+    /// `|U_hat(x) + W_hat(x) tau - qdd|^2` for the torque applied this period, with
+    /// `qdd = U + W tau` of Eq. (8) at the true state [(rad/s^2)^2].
     pub qdd_err2: f64,
+    /// `|qdd|^2` [(rad/s^2)^2].
     pub qdd_true2: f64,
-    /// With `Scenario::analyze_approximation` (FARC): `FarcLaw::effective_stiffness` of
-    /// this period [N m/rad]. NaN otherwise.
+    /// `FarcLaw::effective_stiffness` [N m/rad].
     pub stiffness: f64,
 }
 
@@ -396,9 +402,7 @@ pub fn run_with(
         s: 0.0,
         adaptive_max: 0.0,
         adaptive: AdaptiveNorms::default(),
-        qdd_err2: f64::NAN,
-        qdd_true2: f64::NAN,
-        stiffness: f64::NAN,
+        analysis: None,
     };
     let mut summary = RunSummary {
         n,
@@ -557,9 +561,11 @@ pub fn run_with(
                     err2 += (qdd_hat - qdd).powi(2);
                     true2 += qdd * qdd;
                 }
-                row.qdd_err2 = err2;
-                row.qdd_true2 = true2;
-                row.stiffness = law.effective_stiffness();
+                row.analysis = Some(RowAnalysis {
+                    qdd_err2: err2,
+                    qdd_true2: true2,
+                    stiffness: law.effective_stiffness(),
+                });
             }
         }
         for (p, v) in summary.tau_peak.iter_mut().zip(&row.tau) {
@@ -692,9 +698,7 @@ mod tests {
             s: 0.0,
             adaptive_max: 0.0,
             adaptive: AdaptiveNorms::default(),
-            qdd_err2: f64::NAN,
-            qdd_true2: f64::NAN,
-            stiffness: f64::NAN,
+            analysis: None,
         }
     }
 

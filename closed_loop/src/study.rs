@@ -1076,7 +1076,7 @@ mod tests {
     }
 
     /// Study sections run on several threads give the bytes the sequential run gives (a
-    /// subset of the study: sections 1, 9 and 12, 27 jobs of real closed-loop runs; the
+    /// subset of the study: sections 1, 9 and 12, 30 jobs of real closed-loop runs; the
     /// whole study was compared by hand, BENCHMARKS.md).
     #[test]
     fn study_sections_on_several_threads_are_byte_identical_to_the_sequential_run() {
@@ -1087,7 +1087,8 @@ mod tests {
             transfer_section(&mut p);
             p
         };
-        assert_eq!(plan().jobs(), 18 + 5 + 4);
+        // Section 1: 3 models x every named controller; 9: 5 rows; 12: 4.
+        assert_eq!(plan().jobs(), 3 * Named::ALL.len() + 5 + 4);
         let sequential = plan().run(1).unwrap();
         assert!(
             sequential.contains("| FARC (default) — ground | 1.2547 |"),

@@ -6,7 +6,7 @@
 //!
 //! "Prediction error" is measured against the truth the plant knows: the RMS over a
 //! window of `|U_hat(x) + W_hat(x) tau - qdd|` over that of `|qdd|`, with `qdd = U + W tau`
-//! of Eq. (8) at the plant's true state and the torque applied (`Row::qdd_err2`).
+//! of Eq. (8) at the plant's true state and the torque applied (`Row::analysis`).
 //!
 //! Cost (release, 2 cores under two other builds' load, 2026-12-18): ~3 min CPU for the
 //! file, the hour-long runs ~40 s each (in parallel threads).

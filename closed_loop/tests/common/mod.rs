@@ -65,12 +65,10 @@ impl Window {
         if r.tau.iter().any(|t| t.abs() >= LIMIT - 1e-9) {
             self.saturated += 1;
         }
-        if r.qdd_true2.is_finite() {
-            self.qdd_err2 += r.qdd_err2;
-            self.qdd_true2 += r.qdd_true2;
-        }
-        if r.stiffness.is_finite() {
-            self.stiffness_max = self.stiffness_max.max(r.stiffness);
+        if let Some(a) = r.analysis {
+            self.qdd_err2 += a.qdd_err2;
+            self.qdd_true2 += a.qdd_true2;
+            self.stiffness_max = self.stiffness_max.max(a.stiffness);
         }
         self.tau_peak = r.tau.iter().fold(self.tau_peak, |a, t| a.max(t.abs()));
     }
