@@ -1,4 +1,5 @@
-"""A storm of bad input over DDS, and the default controller's recovery from it (issue 14).
+"""A storm of bad input over DDS, and the recovery from it of the default controller and of
+the learning variant (issue 14; the test is parametrized over ``farc`` and ``farc-learning``).
 
 plant_sim and farc_controller run the closed loop (the default ``farc`` law, 200 N·m torque
 limit, the Table 2 circle). An rclpy publisher then sends, for 1.5 s at 500 Hz, wildly wrong
@@ -195,7 +196,11 @@ def test_storm_of_bad_states_recovers_without_ratcheting(launch, peer, controlle
     print(report)
 
     # The storm reached the law, and the malformed states were rejected by kind.
-    assert frac_storm > 0.05, report
+    # farc-learning's feedback gains are 6-12x lower (beta Lambda = 2000): the same storm
+    # puts fewer of its commands at the limit (3.4, 13.9, 38.2, 20.1, 27.5 % in five runs,
+    # 2026-12-18; all five then met every recovery criterion: 0 % at the limit from +10 s,
+    # error 0.16-0.22x of before, the model still learning), but some.
+    assert frac_storm > (0.05 if controller == "farc" else 0.01), report
     for key, kinds in (
         ("dropped_non_finite", ("non_finite_nan", "non_finite_inf")),
         ("dropped_bad_length", ("bad_length",)),
