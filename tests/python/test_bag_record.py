@@ -222,7 +222,13 @@ def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, in
         n_topic = sum(lo <= t <= hi for t, _ in msgs[topic]) + missed.get(topic, 0)
         n_base = sum(lo <= t <= hi for t, _ in msgs[base]) + missed.get(base, 0)
         assert 0.08 * n_base < n_topic < 0.12 * n_base, (topic, n_topic, base, n_base, missed, (hi - lo) / 1e9)
-    assert abs(len(msgs[nodes.REFERENCE]) - len(msgs[nodes.TRACKING_ERROR])) <= 2, "one publisher, one decimation"
+    assert abs(len(msgs[nodes.REFERENCE]) - len(msgs[nodes.TRACKING_ERROR])) <= 2, (
+        "one publisher, one decimation",
+        storage,
+        len(msgs[nodes.REFERENCE]),
+        len(msgs[nodes.TRACKING_ERROR]),
+        missed,
+    )
     n_diag = len(msgs[nodes.DIAGNOSTICS])  # 1 Hz from each node
     assert 2 * span - 3 <= n_diag <= 2 * span + 3, (n_diag, span)
 
