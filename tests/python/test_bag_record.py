@@ -222,13 +222,16 @@ def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, in
         n_topic = sum(lo <= t <= hi for t, _ in msgs[topic]) + missed.get(topic, 0)
         n_base = sum(lo <= t <= hi for t, _ in msgs[base]) + missed.get(base, 0)
         assert 0.08 * n_base < n_topic < 0.12 * n_base, (topic, n_topic, base, n_base, missed, (hi - lo) / 1e9)
-    assert abs(len(msgs[nodes.REFERENCE]) - len(msgs[nodes.TRACKING_ERROR])) <= 2, (
-        "one publisher, one decimation",
-        storage,
-        len(msgs[nodes.REFERENCE]),
-        len(msgs[nodes.TRACKING_ERROR]),
-        missed,
-    )
+    # One publisher, one decimation: each reference has a tracking error with its stamp.
+    # Compared over the stamps both readers were recording (the recorder's readers start and
+    # stop tens of ms apart: comparing whole counts failed 2 of 13 runs, 2026-12-18).
+    ref_st = {stamp_ns(m) for _, m in msgs[nodes.REFERENCE]}
+    te_st = {stamp_ns(m) for _, m in msgs[nodes.TRACKING_ERROR]}
+    lo, hi = max(min(ref_st), min(te_st)), min(max(ref_st), max(te_st))
+    unpaired = {t for t in ref_st ^ te_st if lo <= t <= hi}
+    lost = missed.get(nodes.REFERENCE, 0) + missed.get(nodes.TRACKING_ERROR, 0)
+    assert len(unpaired) <= lost, ("one publisher, one decimation", storage, len(ref_st), len(te_st), len(unpaired), missed)
+    assert hi - lo > 0.5 * (max(ref_st) - min(ref_st)), (storage, lo, hi)
     n_diag = len(msgs[nodes.DIAGNOSTICS])  # 1 Hz from each node
     assert 2 * span - 3 <= n_diag <= 2 * span + 3, (n_diag, span)
 
@@ -295,7 +298,12 @@ def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, in
         assert p.header.frame_id == "arm_base" and abs(p.point.x - x) < 1e-9 and abs(p.point.y - y) < 1e-9
         n_fk += 1
     assert no_js <= missed[nodes.JOINT_STATES], (storage, no_js, missed)
-    assert n_fk >= 0.8 * len(msgs[nodes.END_EFFECTOR])
+    # Over the stamps the joint-state reader was recording (its match can come hundreds of
+    # ms after the end-effector reader's: 271 of 346 in a CI run, 2026-12-18); that window
+    # must still hold most of the recording.
+    in_window = sum(min(js_by_stamp) <= stamp_ns(p) <= max(js_by_stamp) for _, p in msgs[nodes.END_EFFECTOR])
+    assert in_window >= 0.5 * len(msgs[nodes.END_EFFECTOR]), (storage, in_window, len(msgs[nodes.END_EFFECTOR]))
+    assert n_fk >= 0.8 * in_window, (storage, n_fk, in_window, missed)
     # Diagnostics of both nodes, equal to rclpy's.
     seen_diag = {(stamp_ns(m), tuple(s.hardware_id for s in m.status)): m for m in peer_seen[nodes.DIAGNOSTICS]}
     ids = set()
