@@ -8,8 +8,8 @@
 //! window of `|U_hat(x) + W_hat(x) tau - qdd|` over that of `|qdd|`, with `qdd = U + W tau`
 //! of Eq. (8) at the plant's true state and the torque applied (`Row::analysis`).
 //!
-//! Cost (release, 2 cores under two other builds' load, 2026-12-18): ~3 min CPU for the
-//! file, the hour-long runs ~40 s each (in parallel threads).
+//! Cost (release, 2 cores, 2026-12-18, `time cargo test --release -p closed_loop --test
+//! learning`): 1 min 56 s CPU, 70 s of test time.
 
 use std::thread;
 

@@ -50,7 +50,8 @@ pub struct CompositeParams {
     /// trajectory's frequencies, below the sensor noise.
     pub filter_bandwidth: f64,
     /// Normalized adaptation gain `gamma` [1/s], >= 0 (0: the prediction error is computed
-    /// but drives nothing). `gamma dt` must be < 1.
+    /// but drives nothing). The step per period, `gamma dt`, is capped at 1 (beyond it the
+    /// normalized gradient overshoots): a long `dt` cannot make the update unstable.
     pub gain: f64,
     /// Torque scale `tau_s` [N m], > 0: the torque regressors are divided by it.
     pub torque_scale: f64,
@@ -325,7 +326,7 @@ impl CompositeState {
         let norm = 1.0
             + self.phi_u.iter().map(|v| v * v).sum::<f64>()
             + self.phi_w.iter().map(|v| v * v).sum::<f64>() / s2;
-        let g = p.gain * dt / norm;
+        let g = (p.gain * dt).min(1.0) / norm;
         for i in 0..n {
             let gu = g * self.eps[i];
             for k in 0..m_u {
@@ -488,6 +489,32 @@ mod tests {
         assert!(
             (s.y[0] - 2.0).abs() < 1e-2 && (s.eps[0] + 1.9).abs() < 1e-2,
             "{s:?}"
+        );
+    }
+
+    #[test]
+    fn a_step_longer_than_one_over_the_gain_moves_theta_at_most_to_the_fit() {
+        // gamma dt = 50 * 0.1 = 5 uncapped would overshoot the fit five-fold; capped at 1
+        // one step moves theta_u by at most the whole prediction error.
+        let p = CompositeParams {
+            filter_bandwidth: 20.0,
+            gain: 50.0,
+            torque_scale: 1.0,
+            outlier_threshold: f64::INFINITY,
+        };
+        let mut th_u = DMatrix::zeros(1, 1);
+        let mut th_w = DMatrix::from_element(1, 1, 0.0);
+        let mut s = CompositeState::new(1, 1, 1);
+        s.measure(&p, &[0.0], 0.1, &th_u, &th_w);
+        s.advance_regressors(&p, 0.1, &[1.0], &[1.0], &[0.0]);
+        s.measure(&p, &[0.1], 0.1, &th_u, &th_w);
+        let eps = s.eps[0];
+        s.update(&p, 0.1, &mut th_u, &mut th_w);
+        assert!(eps < 0.0);
+        assert!(
+            th_u[(0, 0)] > 0.0 && th_u[(0, 0)] <= -eps,
+            "{} vs {eps}",
+            th_u[(0, 0)]
         );
     }
 
