@@ -400,23 +400,29 @@ fn transfer_jobs() -> Vec<Job> {
                 }
                 let mut sc = scenario(schedule, 120.0, 1.0, 2);
                 apply(&mut sc);
-                let (s, m) = measure(
-                    &sc,
-                    &learning_spec(&sc, Some(LIMIT)),
-                    &[(60.0, 120.0), (0.0, 120.0)],
-                )?;
+                let spec = learning_spec(&sc, Some(LIMIT));
+                let (s, m) = measure(&sc, &spec, &[(60.0, 120.0), (0.0, 120.0), (80.0, 120.0)])?;
+                let mut frozen = sc.clone();
+                frozen
+                    .disturbances
+                    .push(Disturbance::FreezeAdaptation { at: 60.0 });
+                let (sf, mf) = measure(&frozen, &spec, &[(80.0, 120.0)])?;
                 let (sd, md) = measure(
                     &sc,
                     &Named::Farc.spec_for_scenario(Some(LIMIT), &sc),
                     &[(60.0, 120.0)],
                 )?;
                 Ok(format!(
-                    "| {label} | {name} | {} | {} | {:.1} / {:.1} | {} | {} | {} |",
+                    "| {label} | {name} | {} | {} | {:.1} / {:.1} | {} | {} / {} ({:.2}×) | {} | {} | {} |",
                     mm(m[0].task_rms),
                     f3(m[0].qdd_rel),
                     m[1].tau_peak[0],
                     m[1].tau_peak[1],
                     verdict(&s),
+                    mm(m[2].task_rms),
+                    mm(mf[0].task_rms),
+                    mf[0].task_rms / m[2].task_rms,
+                    verdict(&sf),
                     mm(md[0].task_rms),
                     verdict(&sd)
                 ))
@@ -513,8 +519,11 @@ pub fn report() -> Result<String> {
              error has a floor of ~0.13: the true q̈ contains the response to the noise fed back through β, which \
              a model that is not exact in W cannot predict sample by sample (without noise: §1). The 3-link arm's \
              partition has 5³·3³ = 3375 rules for Û and 125 for Ŵ.\n\n\
-             | case | model | learning: task RMS (mm) | prediction | peak τ1 / τ2 (N·m) | run | default FARC: task RMS (mm) | run |\n\
-             |---|---|---|---|---|---|---|---|"
+             Frozen: the adaptation frozen at 60 s, as in §2; RMS over [80, 120] s of the learning run / the frozen \
+             run (their ratio).\n\n\
+             | case | model | learning: task RMS (mm) | prediction | peak τ1 / τ2 (N·m) | run | [80, 120] s learning / \
+             frozen at 60 s (mm) | run | default FARC: task RMS (mm) | run |\n\
+             |---|---|---|---|---|---|---|---|---|---|"
                 .into(),
             transfer_jobs(),
         ),
