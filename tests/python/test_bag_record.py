@@ -329,10 +329,13 @@ def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, in
     assert js[0][0] < t_switch < js[-1][0]
     odom = msgs[nodes.BASE_ODOMETRY]
     # The plant switches its model in the set action and publishes the event after it, on
-    # another writer: on a loaded machine odometry may be received some ms before the event.
+    # another writer, and the bag's times are when the recorder's separate readers received
+    # them: in a full suite on 2 cores odometry was received up to 254 ms before the event
+    # (CI, 2026-12-18). The plant's order is what is checked: no odometry in the 2 s of
+    # ground recorded before the switch, so none received more than 1 s before its event.
     assert odom, f"{storage}: no odometry after the switch"
     early_ms = (t_switch - odom[0][0]) / 1e6
-    assert early_ms < 200, f"{storage}: odometry received {early_ms:.0f} ms before the switch event"
+    assert early_ms < 1000, f"{storage}: odometry received {early_ms:.0f} ms before the switch event"
     assert odom[0][0] < t_switch + 500_000_000, "no odometry soon after the switch"
     assert all(m.header.frame_id == "orbit" for _, m in odom)
     seen_ev = [e for e in peer_seen[PARAMETER_EVENTS] if e.node == "/plant_sim"]
