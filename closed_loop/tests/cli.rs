@@ -284,3 +284,94 @@ fn run_takes_a_three_link_arm_file() {
     let err = String::from_utf8(bad.stderr).unwrap();
     assert!(err.contains("3 joints") && err.contains("2 given"), "{err}");
 }
+
+/// Every usage error exits 2 with a message naming the option and the value it refused:
+/// negative or zero times and rates, negative noise and limits, a switch after the end, a
+/// joint count that does not match, `alternate` outside `soak`.
+#[test]
+fn usage_errors_exit_2_and_name_the_option() {
+    let out = tmp("usage");
+    let csv = out.join("never.csv");
+    let cases: &[(&[&str], &[&str])] = &[
+        (&["--duration", "-1"], &["--duration", "-1", "> 0"]),
+        (&["--duration", "0"], &["--duration", "> 0"]),
+        (&["--rate", "-5"], &["--rate", "-5"]),
+        (&["--noise-q", "-1e-4"], &["--noise-q", ">= 0"]),
+        (&["--torque-limit", "-3"], &["--torque-limit", "-3"]),
+        (&["--substeps", "0"], &["--substeps"]),
+        (
+            &["--model", "switch", "--switch-at", "20"],
+            &["--switch-at 20", "--duration 10", "never switch"],
+        ),
+        (
+            &["--initial-error", "0.1"],
+            &["--initial-error", "2 joints", "1 given"],
+        ),
+        (&["--model", "alternate"], &["alternate", "soak"]),
+    ];
+    for (args, needles) in cases {
+        let o = bin()
+            .args(["run", "--quiet", "--csv"])
+            .arg(&csv)
+            .args(*args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        for n in *needles {
+            assert!(err.contains(n), "{args:?}: {n:?} not in {err}");
+        }
+        assert!(!csv.exists(), "{args:?}: nothing is run on a usage error");
+    }
+}
+
+/// `--torque-limit 0` is "no limit", as the controller node's `torque_limit`: the same run
+/// as without the option; a negative initial error is a value, not a flag.
+#[test]
+fn torque_limit_zero_means_no_limit_and_negative_values_parse() {
+    let out = tmp("limit0");
+    let run = |name: &str, extra: &[&str]| {
+        let csv = out.join(name);
+        let o = bin()
+            .args([
+                "run",
+                "--quiet",
+                "--duration",
+                "0.5",
+                "--initial-error",
+                "-0.1,0.05",
+            ])
+            .args(extra)
+            .arg("--csv")
+            .arg(&csv)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        std::fs::read_to_string(csv).unwrap()
+    };
+    let none = run("none.csv", &[]);
+    assert_eq!(run("zero.csv", &["--torque-limit", "0"]), none);
+    // A start 0.1 rad off makes the default law ask for kN m: a real limit differs.
+    assert_ne!(run("limited.csv", &["--torque-limit", "200"]), none);
+}
+
+/// An output that cannot be written exits 1 and names the path.
+#[test]
+fn unwritable_output_exits_1_and_names_the_path() {
+    for args in [
+        &[
+            "run",
+            "--quiet",
+            "--duration",
+            "0.1",
+            "--csv",
+            "/proc/farc_nope/run.csv",
+        ][..],
+        &["paper", "--quiet", "--out", "/proc/farc_nope/paper"][..],
+    ] {
+        let o = bin().args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains("/proc/farc_nope"), "{args:?}: {err}");
+    }
+}

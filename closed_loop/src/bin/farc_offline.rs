@@ -9,7 +9,7 @@ use std::fs::File;
 use std::io::{BufWriter, IsTerminal};
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 use closed_loop::bag::BagRecorder;
 use closed_loop::cases::Named;
@@ -23,11 +23,49 @@ use closed_loop::{Metrics, MetricsAcc};
 use indicatif::{ProgressBar, ProgressStyle};
 use plant_sim::ArmParams;
 
+/// `> 0` and finite (a time, a rate, a window).
+fn positive(v: &str) -> Result<f64, String> {
+    let x: f64 = v.parse().map_err(|e| format!("{e}"))?;
+    if x.is_finite() && x > 0.0 {
+        Ok(x)
+    } else {
+        Err(format!("must be a finite number > 0, got {v}"))
+    }
+}
+
+/// `>= 0` and finite (a noise standard deviation).
+fn non_negative(v: &str) -> Result<f64, String> {
+    let x: f64 = v.parse().map_err(|e| format!("{e}"))?;
+    if x.is_finite() && x >= 0.0 {
+        Ok(x)
+    } else {
+        Err(format!("must be a finite number >= 0, got {v}"))
+    }
+}
+
+/// A torque limit [N m]: `> 0`, or `0` for none (as the controller node's `torque_limit`).
+fn torque_limit(v: &str) -> Result<f64, String> {
+    match non_negative(v)? {
+        0.0 => Ok(f64::INFINITY),
+        x => Ok(x),
+    }
+}
+
+/// A usage error found after parsing (options that contradict each other): clap's format
+/// and exit code 2, as for every other usage error. A run that fails exits 1.
+fn usage_error(msg: impl std::fmt::Display) -> ! {
+    use clap::CommandFactory;
+    Cli::command()
+        .error(clap::error::ErrorKind::ArgumentConflict, msg)
+        .exit()
+}
+
 #[derive(Parser)]
 #[command(
     name = "farc_offline",
     version,
-    about = "Offline closed loop of the FARC space-manipulator paper"
+    about = "Offline closed loop of the FARC space-manipulator paper",
+    after_help = "Exit status: 0 done, 1 a run or an output failed, 2 a usage error."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -59,37 +97,40 @@ enum Command {
     Run {
         #[arg(long, value_enum, default_value = "ground")]
         model: Model,
-        /// Switch time for `--model switch` [s].
-        #[arg(long, default_value_t = 5.0)]
+        /// Switch time for `--model switch` [s], before `--duration`.
+        #[arg(long, default_value_t = 5.0, value_parser = positive, allow_hyphen_values = true)]
         switch_at: f64,
         #[arg(long, value_enum, default_value = "farc")]
         controller: Named,
         /// Simulated time [s].
-        #[arg(long, default_value_t = 10.0)]
+        #[arg(long, default_value_t = 10.0, value_parser = positive, allow_hyphen_values = true)]
         duration: f64,
         /// Control rate [Hz].
-        #[arg(long, default_value_t = 1000.0)]
+        #[arg(long, default_value_t = 1000.0, value_parser = positive, allow_hyphen_values = true)]
         rate: f64,
         /// RK4 sub-steps per control period.
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
         substeps: u32,
-        /// Initial joint error [rad], one value per joint (comma separated). Default: zero
-        /// (start on the reference).
-        #[arg(long, value_delimiter = ',', num_args = 1..)]
+        /// Initial joint error [rad], one value per joint, comma separated (e.g.
+        /// `0.1,-0.05`). Without it the arm starts on the reference.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         initial_error: Vec<f64>,
         /// Noise std on measured q [rad] (0 = none).
-        #[arg(long, default_value_t = 0.0)]
+        #[arg(long, default_value_t = 0.0, value_parser = non_negative, allow_hyphen_values = true)]
         noise_q: f64,
-        /// Noise std on measured qd [rad/s].
-        #[arg(long, default_value_t = 0.0)]
+        /// Noise std on measured qd [rad/s] (0 = none).
+        #[arg(long, default_value_t = 0.0, value_parser = non_negative, allow_hyphen_values = true)]
         noise_qd: f64,
+        /// Seed of the measurement noise (`--noise-q`, `--noise-qd`): the same seed gives
+        /// the same run.
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// Transport delay in whole control periods.
         #[arg(long, default_value_t = 0)]
         delay: usize,
-        /// Per-joint torque limit [N m].
-        #[arg(long)]
+        /// Per-joint torque limit [N m]; 0 = no limit (as the controller node's
+        /// `torque_limit`). Default: none.
+        #[arg(long, value_parser = torque_limit, allow_hyphen_values = true)]
         torque_limit: Option<f64>,
         /// Arm parameters (TOML, see plant_sim/config/paper_arm.toml). Default: Table 1.
         /// Any number of links (e.g. plant_sim/config/three_link_arm.toml): the controllers
@@ -125,22 +166,25 @@ enum Command {
         #[arg(long, value_enum, default_value = "ground")]
         model: Model,
         /// Period of `--model alternate` [s].
-        #[arg(long, default_value_t = 600.0)]
+        #[arg(long, default_value_t = 600.0, value_parser = positive, allow_hyphen_values = true)]
         period: f64,
         /// Simulated time [s] (4 h = 14400).
-        #[arg(long, default_value_t = 3600.0)]
+        #[arg(long, default_value_t = 3600.0, value_parser = positive, allow_hyphen_values = true)]
         duration: f64,
         /// Length of each reported window [s].
-        #[arg(long, default_value_t = 600.0)]
+        #[arg(long, default_value_t = 600.0, value_parser = positive, allow_hyphen_values = true)]
         window: f64,
+        /// Seeds of the measurement noise, comma separated: one run per seed.
         #[arg(long, value_delimiter = ',', default_values_t = [1u64, 2, 3])]
         seeds: Vec<u64>,
-        #[arg(long, default_value_t = 1e-4)]
+        /// Noise std on measured q [rad] (0 = none).
+        #[arg(long, default_value_t = 1e-4, value_parser = non_negative, allow_hyphen_values = true)]
         noise_q: f64,
-        #[arg(long, default_value_t = 1e-3)]
+        /// Noise std on measured qd [rad/s] (0 = none).
+        #[arg(long, default_value_t = 1e-3, value_parser = non_negative, allow_hyphen_values = true)]
         noise_qd: f64,
-        /// Per-joint torque limit [N m].
-        #[arg(long, default_value_t = 200.0)]
+        /// Per-joint torque limit [N m] (> 0: the soak counts the periods at the limit).
+        #[arg(long, default_value_t = 200.0, value_parser = positive, allow_hyphen_values = true)]
         torque_limit: f64,
         /// Seeds run at once (default: the available cores; 1 = one after the other).
         #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
@@ -151,7 +195,7 @@ enum Command {
         #[arg(long, default_value = "docs/results.md")]
         out: PathBuf,
         /// Length of the long ground run [s].
-        #[arg(long, default_value_t = 900.0)]
+        #[arg(long, default_value_t = 900.0, value_parser = positive, allow_hyphen_values = true)]
         long: f64,
         /// Cases run at once (default: the available cores; 1 = one after the other). The
         /// report is byte-identical whatever the number.
@@ -202,7 +246,8 @@ fn run_case(
     let mut writer = match csv {
         Some(path) => {
             if let Some(dir) = path.parent() {
-                std::fs::create_dir_all(dir)?;
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("creating {}", dir.display()))?;
             }
             let f = File::create(path).with_context(|| format!("creating {}", path.display()))?;
             Some(CsvWriter::new(BufWriter::new(f), scenario.arm.n())?)
@@ -376,7 +421,7 @@ fn print_row(label: &str, s: &RunSummary, m: &Metrics) {
 }
 
 fn paper(out: &Path, quiet: bool) -> Result<()> {
-    std::fs::create_dir_all(out)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let switch = Schedule::GroundThenSpace { switch_at: 5.0 };
     let mut results = Vec::new();
     print_table_header(2);
@@ -488,8 +533,13 @@ fn main() -> Result<()> {
                 Model::Ground => Schedule::Ground,
                 Model::Space => Schedule::Space,
                 Model::Switch => Schedule::GroundThenSpace { switch_at },
-                Model::Alternate => bail!("--model alternate is for `soak`"),
+                Model::Alternate => usage_error("--model alternate is for `soak`"),
             };
+            if matches!(model, Model::Switch) && switch_at >= duration {
+                usage_error(format!(
+                    "--switch-at {switch_at} s is not before --duration {duration} s: the run would never switch"
+                ));
+            }
             let mut sc = Scenario::paper(schedule);
             if let Some(path) = arm {
                 let text = std::fs::read_to_string(&path)
@@ -506,10 +556,10 @@ fn main() -> Result<()> {
                 initial_error
             };
             if initial_error.len() != n {
-                bail!(
-                    "--initial-error needs one value per joint: the arm has {n} joints, {} given",
+                usage_error(format!(
+                    "--initial-error needs one value per joint, comma separated: the arm has {n} joints, {} given",
                     initial_error.len()
-                );
+                ));
             }
             sc.duration = duration;
             sc.rate_hz = rate;
@@ -559,12 +609,8 @@ fn main() -> Result<()> {
                 Model::Ground => Schedule::Ground,
                 Model::Space => Schedule::Space,
                 Model::Alternate => Schedule::Alternating { period },
-                Model::Switch => bail!("soak takes ground, space or alternate"),
+                Model::Switch => usage_error("soak takes --model ground, space or alternate"),
             };
-            anyhow::ensure!(
-                window > 0.0 && duration > 0.0,
-                "window and duration must be > 0"
-            );
             let spec = controller.spec(Some(torque_limit));
             let spec = &spec;
             let tasks: Vec<Task<Result<String>>> = seeds
@@ -598,14 +644,15 @@ fn main() -> Result<()> {
             let threads = jobs.map_or_else(default_threads, usize::from);
             let mut report = closed_loop::study::report_with_threads(long, threads)?;
             if let Some(dir) = out.parent() {
-                std::fs::create_dir_all(dir)?;
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("creating {}", dir.display()))?;
             }
             // Sections measured by other commands (long soaks) follow the marker and are
             // kept as they are.
             if let Ok(old) = std::fs::read_to_string(&out) {
                 report = closed_loop::study::keep_marked_sections(report, &old);
             }
-            std::fs::write(&out, report)?;
+            std::fs::write(&out, report).with_context(|| format!("writing {}", out.display()))?;
             eprintln!("wrote {}", out.display());
             Ok(())
         }
