@@ -69,7 +69,55 @@ pub enum Start {
 /// (`mio_source: PollEventSender.send: Resource temporarily unavailable`): at 1 kHz that was
 /// ~1300 lines a second per node, formatted and written on RustDDS's event-loop thread
 /// (found by profiling the controller, BENCHMARKS.md "Where the time goes").
-pub const DEFAULT_LOG_FILTER: &str = "info,rustdds=warn";
+///
+/// `ros2_client::distributions` is off: ros2-client warns "ROS_DISTRO is not set" whenever
+/// no ROS environment is sourced, which a node of this project does not need;
+/// [`check_ros_distro`] does that check instead, in a user's terms.
+pub const DEFAULT_LOG_FILTER: &str = "info,rustdds=warn,ros2_client::distributions=off";
+
+/// What `ROS_DISTRO` says against the distribution ros2-client was built for (its cargo
+/// feature: `kilted`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RosDistroCheck {
+    /// Not set: no ROS environment is sourced. Our nodes need none (they link no ROS
+    /// library); the wire format is the built one.
+    Unset,
+    /// Set to the built distribution.
+    Matches,
+    /// Set to another distribution: the peers may speak another wire format (the GID
+    /// size changed between Humble and Jazzy, for example).
+    Differs { env: String },
+}
+
+impl RosDistroCheck {
+    /// The check of `ROS_DISTRO` = `env` (`None`: unset) against `built`.
+    pub fn of(env: Option<&str>, built: &str) -> Self {
+        match env {
+            None | Some("") => RosDistroCheck::Unset,
+            Some(d) if d == built => RosDistroCheck::Matches,
+            Some(d) => RosDistroCheck::Differs { env: d.to_string() },
+        }
+    }
+}
+
+/// Check `ROS_DISTRO` against ros2-client's build and log it: `info` when it is unset or
+/// matches, `warn` when it names another distribution.
+pub fn check_ros_distro() -> RosDistroCheck {
+    let built = ros2_client::COMPILED_ROS_DISTRO.as_str();
+    let env = std::env::var("ROS_DISTRO").ok();
+    let check = RosDistroCheck::of(env.as_deref(), built);
+    match &check {
+        RosDistroCheck::Unset => log::info!(
+            "ROS_DISTRO is not set (no ROS environment sourced; none is needed): speaking ROS 2 {built}"
+        ),
+        RosDistroCheck::Matches => log::info!("ROS_DISTRO={built}, as built"),
+        RosDistroCheck::Differs { env } => log::warn!(
+            "ROS_DISTRO={env}, but this node was built for ROS 2 {built}: peers of {env} may not \
+             understand it (rebuild with ros2-client's `{env}` feature)"
+        ),
+    }
+    check
+}
 
 /// Initialises `env_logger` with [`DEFAULT_LOG_FILTER`] unless `RUST_LOG` says otherwise.
 pub fn init_logging() {
@@ -98,6 +146,7 @@ pub fn start(
         println!("{help}");
         return Ok(Start::Done);
     }
+    check_ros_distro();
     let discovery = DiscoveryConfig::from_process_env()?;
     let context = build_context(&discovery)?;
     let name = ros
@@ -174,5 +223,38 @@ impl Started {
             runtime.spawn(server.serve());
         }
         Ok((runtime, stop))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Unset or empty is "no ROS environment", not a mismatch; only another name differs.
+    #[test]
+    fn ros_distro_unset_is_not_a_mismatch_and_another_name_is() {
+        assert_eq!(RosDistroCheck::of(None, "kilted"), RosDistroCheck::Unset);
+        assert_eq!(
+            RosDistroCheck::of(Some(""), "kilted"),
+            RosDistroCheck::Unset
+        );
+        assert_eq!(
+            RosDistroCheck::of(Some("kilted"), "kilted"),
+            RosDistroCheck::Matches
+        );
+        assert_eq!(
+            RosDistroCheck::of(Some("humble"), "kilted"),
+            RosDistroCheck::Differs {
+                env: "humble".into()
+            }
+        );
+    }
+
+    /// The default filter silences exactly ros2-client's distro check, nothing else of it.
+    #[test]
+    fn default_log_filter_replaces_only_ros2_clients_distro_check() {
+        let parts: Vec<&str> = DEFAULT_LOG_FILTER.split(',').collect();
+        assert!(parts.contains(&"ros2_client::distributions=off"));
+        assert!(!parts.iter().any(|p| p.starts_with("ros2_client=")));
     }
 }

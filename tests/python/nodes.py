@@ -299,20 +299,24 @@ class NodeLauncher:
         remaps: Mapping[str, str] | Iterable[tuple[str, str]] | None = None,
         extra: Sequence[str] = (),
         argv: Sequence[str] | None = None,
-        env: Mapping[str, str] | None = None,
+        env: Mapping[str, str | None] | None = None,
         wait_ready: bool = True,
         ready_timeout: float = 20.0,
     ) -> NodeProcess:
         """Start ``kind`` (``plant_sim`` or ``farc_controller``).
 
         The command line is ``argv`` verbatim if given, else :func:`ros_args` of the rest.
-        ``env`` entries override the launcher's environment. With ``wait_ready`` the call
+        ``env`` entries override the launcher's environment (``None`` unsets one). With ``wait_ready`` the call
         returns once the node logged its start-up line.
         """
         self._count += 1
         args = list(argv) if argv is not None else ros_args(params, params_files, remaps, extra)
         full_env = dict(self.base_env)
-        full_env.update(env or {})
+        for k, v in (env or {}).items():  # None: unset it
+            if v is None:
+                full_env.pop(k, None)
+            else:
+                full_env[k] = v
         log_path = self.log_dir / f"{self._count:02d}_{kind}.log"
         node = NodeProcess(kind, self.binaries[kind], args, full_env, log_path)
         self.started.append(node)

@@ -65,3 +65,19 @@ def test_state_triggered_controller_says_na_for_the_timer_decomposition(launch, 
     assert d["run_stalls"] == "n/a", d
     assert all(d[f"run_stalls_{c}"] == d[f"run_stall_{c}_ms"] == "n/a" for c in CAUSES), d
     check_memory(d)
+
+
+@pytest.mark.timeout(60)
+def test_nodes_outside_a_ros_environment_log_no_warning(launch, peer):
+    """As a user starts them without sourcing ROS (no ``ROS_DISTRO``) and without
+    ``RUST_LOG`` (the nodes' default filter): ready, no WARN or ERROR line, and the node
+    says which distribution it speaks."""
+    peer.watch_diagnostics()
+    bare = {"ROS_DISTRO": None, "RUST_LOG": None}
+    nodes_ = [launch.plant(env=bare), launch.controller(env=bare)]
+    peer.wait_diagnostic("/farc_controller", lambda d: int(d["periods"]) > 500, 20, what="a controller status")
+    for node in nodes_:
+        log = node.log()
+        assert "ROS_DISTRO is not set (no ROS environment sourced; none is needed): speaking ROS 2 kilted" in log, log[:2000]
+        noise = [ln for ln in log.splitlines() if WARN_OR_ERROR.search(ln)]
+        assert not noise, f"{node.kind} logged {len(noise)} warnings/errors: {noise[:5]}"
