@@ -36,8 +36,56 @@ pub struct Panel {
     pub x_label: String,
     pub y_label: String,
     pub series: Vec<Series>,
-    /// Equal axis scales (for x-y paths).
+    /// Equal axis scales (for x-y paths): one metre is as many pixels on x as on y.
     pub equal_aspect: bool,
+    /// Vertical markers: at x, with a label (e.g. the switch to orbit).
+    pub marks: Vec<(f64, String)>,
+}
+
+/// A tick label without "-0" (a negative zero, or a value rounding to zero from below).
+fn tick(v: f64, decimals: usize) -> String {
+    let s = format!("{v:.decimals$}");
+    match s.strip_prefix('-') {
+        Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
+        _ => s,
+    }
+}
+
+/// Decimals for ticks about `span / 20` apart to differ, none wasted on wide ranges.
+fn tick_decimals(span: f64) -> usize {
+    (-(span / 20.0).log10()).ceil().clamp(0.0, 12.0) as usize
+}
+
+/// The corner of an x-y plot with the fewest points near it (boxes of 35 % x 30 % of the
+/// ranges), for the legend.
+fn emptiest_corner(
+    panel: &Panel,
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+) -> SeriesLabelPosition {
+    let (wx, wy) = (0.35 * (x1 - x0), 0.30 * (y1 - y0));
+    let corners = [
+        (SeriesLabelPosition::UpperRight, x1 - wx, x1, y1 - wy, y1),
+        (SeriesLabelPosition::UpperLeft, x0, x0 + wx, y1 - wy, y1),
+        (SeriesLabelPosition::LowerRight, x1 - wx, x1, y0, y0 + wy),
+        (SeriesLabelPosition::LowerLeft, x0, x0 + wx, y0, y0 + wy),
+    ];
+    let count = |(a, b, c, d): (f64, f64, f64, f64)| {
+        panel
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter())
+            .filter(|&&(x, y)| x >= a && x <= b && y >= c && y <= d)
+            .count()
+    };
+    let mut best = (usize::MAX, SeriesLabelPosition::UpperRight);
+    for (pos, a, b, c, d) in corners {
+        let n = count((a, b, c, d));
+        if n < best.0 {
+            best = (n, pos);
+        }
+    }
+    best.1
 }
 
 pub const BLUE: RGBColor = RGBColor(31, 119, 180);
@@ -46,7 +94,13 @@ pub const GREEN: RGBColor = RGBColor(44, 160, 44);
 pub const GREY: RGBColor = RGBColor(90, 90, 90);
 pub const ORANGE: RGBColor = RGBColor(255, 127, 14);
 
-fn bounds(panel: &Panel) -> ((f64, f64), (f64, f64)) {
+/// Fraction of a time plot's y range added on top per legend entry (at least 0.2), where
+/// the legend goes.
+const LEGEND_HEADROOM_PER_ENTRY: f64 = 0.13;
+
+/// The axis ranges of `panel`, padded 5 % (and [`LEGEND_HEADROOM_PER_ENTRY`] per legend entry on top of a time plot); with `pixels` (the plotting area's width and
+/// height), the ranges of an equal-aspect panel are widened to one scale on both axes.
+fn bounds(panel: &Panel, pixels: Option<(u32, u32)>) -> ((f64, f64), (f64, f64)) {
     let mut xr = (f64::INFINITY, f64::NEG_INFINITY);
     let mut yr = (f64::INFINITY, f64::NEG_INFINITY);
     for s in &panel.series {
@@ -70,11 +124,19 @@ fn bounds(panel: &Panel) -> ((f64, f64), (f64, f64)) {
         (a - 0.05 * span, b + 0.05 * span)
     };
     let (mut xr, mut yr) = (pad(xr), pad(yr));
-    if panel.equal_aspect {
+    if !panel.equal_aspect {
+        // Headroom above the curves for the legend (upper right).
+        let entries = panel.series.len() + panel.marks.len();
+        yr.1 += (LEGEND_HEADROOM_PER_ENTRY * entries as f64).max(0.2) * (yr.1 - yr.0);
+    }
+    let pixels = pixels.filter(|_| panel.equal_aspect);
+    if let Some((w, h)) = pixels {
+        // Units per pixel equal on both axes: widen the tighter one about its centre.
+        let (w, h) = (f64::from(w.max(1)), f64::from(h.max(1)));
+        let upp = ((xr.1 - xr.0) / w).max((yr.1 - yr.0) / h);
         let (cx, cy) = ((xr.0 + xr.1) / 2.0, (yr.0 + yr.1) / 2.0);
-        let half = (xr.1 - xr.0).max(yr.1 - yr.0) / 2.0;
-        xr = (cx - half, cx + half);
-        yr = (cy - half, cy + half);
+        xr = (cx - upp * w / 2.0, cx + upp * w / 2.0);
+        yr = (cy - upp * h / 2.0, cy + upp * h / 2.0);
     }
     (xr, yr)
 }
@@ -94,27 +156,47 @@ pub fn draw(
     let rows = panels.len().div_ceil(cols);
     let areas = root.split_evenly((rows, cols));
     for (panel, area) in panels.iter().zip(areas.iter()) {
-        let ((x0, x1), (y0, y1)) = bounds(panel);
+        // The plotting area inside the caption (~26 px), the margins (8 px each side) and
+        // the label areas (70 px left, 36 px below).
+        let (aw, ah) = area.dim_in_pixel();
+        let plot_px = (aw.saturating_sub(70 + 16), ah.saturating_sub(36 + 16 + 26));
+        let ((x0, x1), (y0, y1)) = bounds(panel, Some(plot_px));
         let mut chart = ChartBuilder::on(area)
             .caption(&panel.title, (FONT, 18))
             .margin(8)
             .x_label_area_size(36)
             .y_label_area_size(70)
             .build_cartesian_2d(x0..x1, y0..y1)?;
-        // Enough decimals on y for ticks ~span/20 apart to differ (delta near 1 moves by
-        // 1e-5), none wasted on wide ranges.
-        let decimals = (-((y1 - y0) / 20.0).log10()).ceil().clamp(0.0, 12.0) as usize;
-        let y_fmt = move |v: &f64| format!("{v:.decimals$}");
+        // Enough decimals for ticks ~span/20 apart to differ (delta near 1 moves by 1e-5),
+        // none wasted on wide ranges, and no "-0".
+        let (xd, yd) = (tick_decimals(x1 - x0), tick_decimals(y1 - y0));
+        let x_fmt = move |v: &f64| tick(*v, xd);
+        let y_fmt = move |v: &f64| tick(*v, yd);
         chart
             .configure_mesh()
             .x_desc(&panel.x_label)
             .y_desc(&panel.y_label)
+            .x_label_formatter(&x_fmt)
             .y_label_formatter(&y_fmt)
             .label_style((FONT, 13))
             .axis_desc_style((FONT, 14))
             .light_line_style(RGBColor(235, 235, 235))
             .draw()?;
-        for s in &panel.series {
+        for (x, label) in &panel.marks {
+            let grey = ShapeStyle::from(&GREY).stroke_width(1);
+            chart
+                .draw_series(DashedLineSeries::new([(*x, y0), (*x, y1)], 4, 4, grey))?
+                .label(label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], GREY));
+        }
+        // Solid lines first, dashed ones (references) on top: a reference stays visible
+        // where the actual path lies on it.
+        let ordered = panel
+            .series
+            .iter()
+            .filter(|s| !s.dashed)
+            .chain(panel.series.iter().filter(|s| s.dashed));
+        for s in ordered {
             let style = ShapeStyle::from(&s.color).stroke_width(2);
             let pts = s
                 .points
@@ -139,7 +221,11 @@ pub fn draw(
             .background_style(WHITE.mix(0.8))
             .border_style(GREY)
             .label_font((FONT, 13))
-            .position(SeriesLabelPosition::UpperRight)
+            .position(if panel.equal_aspect {
+                emptiest_corner(panel, (x0, x1), (y0, y1))
+            } else {
+                SeriesLabelPosition::UpperRight
+            })
             .draw()?;
     }
     root.present()
@@ -178,6 +264,7 @@ fn panel(title: &str, y: &str, series: Vec<Series>) -> Panel {
         y_label: y.into(),
         series,
         equal_aspect: false,
+        marks: Vec::new(),
     }
 }
 
@@ -191,7 +278,7 @@ pub fn tracking_figure(path: &Path, title: &str, rows: &[Row]) -> Result<()> {
             &format!("joint {}", i + 1),
             "q (rad)",
             vec![
-                line(rows, "reference", GREY, true, |r| r.q_ref[i]),
+                line(rows, "reference", RED, true, |r| r.q_ref[i]),
                 line(rows, "actual", BLUE, false, |r| r.q[i]),
             ],
         ));
@@ -201,7 +288,7 @@ pub fn tracking_figure(path: &Path, title: &str, rows: &[Row]) -> Result<()> {
             &format!("end effector {name} (base frame)"),
             &format!("{name} (m)"),
             vec![
-                line(rows, "reference", GREY, true, |r| r.ee_ref[k]),
+                line(rows, "reference", RED, true, |r| r.ee_ref[k]),
                 line(rows, "actual", BLUE, false, |r| r.ee[k]),
             ],
         ));
@@ -214,7 +301,7 @@ pub fn tracking_figure(path: &Path, title: &str, rows: &[Row]) -> Result<()> {
         series: vec![
             Series {
                 label: "reference".into(),
-                color: GREY,
+                color: RED,
                 dashed: true,
                 points: rows
                     .iter()
@@ -230,6 +317,7 @@ pub fn tracking_figure(path: &Path, title: &str, rows: &[Row]) -> Result<()> {
             },
         ],
         equal_aspect: true,
+        marks: Vec::new(),
     });
     panels.push(panel(
         "joint torques",
@@ -249,39 +337,63 @@ pub fn tracking_figure(path: &Path, title: &str, rows: &[Row]) -> Result<()> {
     draw(path, title, &panels, 2, (1400, 1200))
 }
 
-/// Tracking errors of several runs on common axes (the paper's Fig. 7): e_x, e_y, e_q1, e_q2.
-pub fn error_figure(path: &Path, title: &str, runs: &[(&str, &[Row])]) -> Result<()> {
+/// Tracking errors of several runs (the paper's Fig. 7): e_x, e_y and each e_qi, one row
+/// each, all runs on common axes on the left and the first run alone at its own scale on the
+/// right (a PD's error in orbit is ~1000x FARC's: on common axes FARC's is a flat line).
+/// Dashed vertical lines mark `marks` (time [s], label: the switches to orbit).
+pub fn error_figure(
+    path: &Path,
+    title: &str,
+    runs: &[(&str, &[Row])],
+    marks: &[(f64, String)],
+) -> Result<()> {
     let colors = [BLUE, RED, GREEN, ORANGE];
     let n = runs
         .first()
         .and_then(|(_, r)| r.first())
         .map_or(0, |r| r.q.len());
-    let mut panels = Vec::new();
+    /// A plotted quantity: title, unit, value of a row.
+    type Quantity = (String, &'static str, Box<dyn Fn(&Row) -> f64>);
+    let mut quantities: Vec<Quantity> = Vec::new();
     for (k, name) in ["x", "y"].into_iter().enumerate() {
-        panels.push(panel(
-            &format!("task error e_{name}"),
+        quantities.push((
+            format!("task error e_{name}"),
             "m",
-            runs.iter()
-                .enumerate()
-                .map(|(c, (label, rows))| {
-                    line(rows, label, colors[c % 4], false, |r| r.ee_ref[k] - r.ee[k])
-                })
-                .collect(),
+            Box::new(move |r: &Row| r.ee_ref[k] - r.ee[k]),
         ));
     }
     for i in 0..n {
-        panels.push(panel(
-            &format!("joint error e_q{}", i + 1),
+        quantities.push((
+            format!("joint error e_q{}", i + 1),
             "rad",
-            runs.iter()
-                .enumerate()
-                .map(|(c, (label, rows))| {
-                    line(rows, label, colors[c % 4], false, |r| r.q_ref[i] - r.q[i])
-                })
-                .collect(),
+            Box::new(move |r: &Row| r.q_ref[i] - r.q[i]),
         ));
     }
-    draw(path, title, &panels, 2, (1400, 900))
+    let mut panels = Vec::new();
+    for (name, unit, f) in &quantities {
+        let mut all = panel(
+            name,
+            unit,
+            runs.iter()
+                .enumerate()
+                .map(|(c, (label, rows))| line(rows, label, colors[c % 4], false, f))
+                .collect(),
+        );
+        all.marks = marks.to_vec();
+        panels.push(all);
+        if let Some((label, rows)) = runs.first().filter(|_| runs.len() > 1) {
+            let mut alone = panel(
+                &format!("{name}: {label} alone (its own scale)"),
+                unit,
+                vec![line(rows, label, colors[0], false, f)],
+            );
+            alone.marks = marks.to_vec();
+            panels.push(alone);
+        }
+    }
+    let cols = if runs.len() > 1 { 2 } else { 1 };
+    let height = 300 * panels.len().div_ceil(cols) as u32;
+    draw(path, title, &panels, cols, (1400, height.max(600)))
 }
 
 /// Base pose in orbit (x0, y0, theta0) of one or more runs.
@@ -379,4 +491,44 @@ pub fn adaptive_figure(
         ),
     ];
     draw(path, title, &panels, 2, (1400, 1200))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tick_labels_never_show_negative_zero() {
+        assert_eq!(tick(-0.0, 1), "0.0");
+        assert_eq!(tick(-0.00004, 3), "0.000");
+        assert_eq!(tick(-0.25, 2), "-0.25");
+        assert_eq!(tick(-10.0, 0), "-10");
+    }
+
+    /// An x-y path is drawn with one scale on both axes: as many units per pixel on x as
+    /// on y, whatever the plotting area's shape, and the path still inside.
+    #[test]
+    fn equal_aspect_panels_have_one_scale_per_pixel_on_both_axes() {
+        let circle: Vec<(f64, f64)> = (0..100)
+            .map(|k| {
+                let a = k as f64 * 0.0628;
+                (0.85 + 0.3 * a.cos(), 0.3 * a.sin())
+            })
+            .collect();
+        let mut p = panel("path", "y", vec![]);
+        p.series.push(Series {
+            label: "path".into(),
+            color: BLUE,
+            dashed: false,
+            points: circle,
+        });
+        p.equal_aspect = true;
+        for px in [(600, 250), (250, 600), (400, 400)] {
+            let ((x0, x1), (y0, y1)) = bounds(&p, Some(px));
+            let upp_x = (x1 - x0) / f64::from(px.0);
+            let upp_y = (y1 - y0) / f64::from(px.1);
+            assert!((upp_x / upp_y - 1.0).abs() < 1e-12, "{px:?}: {upp_x} vs {upp_y}");
+            assert!(x0 < 0.55 && x1 > 1.15 && y0 < -0.3 && y1 > 0.3, "{px:?}");
+        }
+    }
 }

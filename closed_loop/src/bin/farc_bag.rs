@@ -199,7 +199,17 @@ fn analyze(
             .map(|(l, r)| (l.as_str(), r.rows.as_slice()))
             .collect();
         let png = dir.join("errors.png");
-        plots::error_figure(&png, "Tracking errors (Fig. 7 layout)", &runs)?;
+        // The first bag's switches (each bag's times are from its own start).
+        let marks: Vec<(f64, String)> = reports
+            .first()
+            .map(|(_, r)| {
+                r.switches
+                    .iter()
+                    .map(|(t, mode)| (*t, format!("switch to {mode}")))
+                    .collect()
+            })
+            .unwrap_or_default();
+        plots::error_figure(&png, "Tracking errors (Fig. 7 layout)", &runs, &marks)?;
         eprintln!("wrote {}", png.display());
     }
     if let Some(path) = json {

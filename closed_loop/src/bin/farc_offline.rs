@@ -486,6 +486,7 @@ fn paper(out: &Path, quiet: bool) -> Result<()> {
             ("FARC", get(Named::Farc, "switch")),
             ("PD + gravity", get(Named::Pd, "switch")),
         ],
+        &[(5.0, "switch to orbit".into())],
     )?;
     plots::base_figure(
         &out.join("base_space.png"),
