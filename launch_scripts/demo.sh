@@ -8,9 +8,14 @@
 # topic and /parameter_events, MCAP unless --storage sqlite3), started before the run and
 # closed after it; DIR must not exist. Other options: launch_scripts/demo_driver.py --help.
 # Logs: out/demo/plant_sim.log, out/demo/farc_controller.log.
+# Safe as it is: it installs and builds first, then runs the nodes and the driver inside a
+# private loopback-only network namespace when it can (root or user namespaces), else warns
+# (launch_scripts/isolate.sh).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 repo="$here/.."
+# shellcheck source=isolate.sh
+source "$here/isolate.sh"
 
 # --record DIR is relative to the caller's directory: make it absolute before the cd below,
 # and refuse an existing bag now rather than after the build.
@@ -35,9 +40,14 @@ while (($#)); do
 done
 cd "$repo"
 
-"$here/setup_python.sh" >/dev/null
-echo "building the nodes (release) ..."
-cargo build --release -q -p plant_sim --bin plant_sim -p farc_controller --bin farc_controller
+if [[ "${FARC_DEMO_STAGE:-}" != run ]]; then
+    # Install and build with the network; then this script again, isolated, for the run.
+    "$here/setup_python.sh" >/dev/null
+    echo "building the nodes (release) ..."
+    cargo build --release -q -p plant_sim --bin plant_sim -p farc_controller --bin farc_controller
+    FARC_DEMO_STAGE=run farc_isolated "$here/demo.sh" ${args[@]+"${args[@]}"}
+    exit
+fi
 
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
@@ -53,7 +63,11 @@ target/release/plant_sim --ros-args --params-file "$here/params/plant_sim.yaml" 
 pids+=($!)
 target/release/farc_controller --ros-args --params-file "$here/params/farc_controller.yaml" >out/demo/farc_controller.log 2>&1 &
 pids+=($!)
-echo "nodes started on ROS_DOMAIN_ID=$ROS_DOMAIN_ID (loopback only)"
+if [[ "${FARC_NETNS:-0}" == 1 ]]; then
+    echo "nodes started on ROS_DOMAIN_ID=$ROS_DOMAIN_ID in a private loopback-only network namespace"
+else
+    echo "nodes started on ROS_DOMAIN_ID=$ROS_DOMAIN_ID with LOCALHOST discovery (no namespace)"
+fi
 
 # shellcheck source=python_env.sh
 source "$here/python_env.sh"

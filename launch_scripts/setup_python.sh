@@ -109,11 +109,14 @@ log "installing $requirements"
     --require-virtualenv -r "$requirements"
 
 # Prove the install works: import rclpy with the environment other scripts
-# will use, and make a node.
+# will use, and make a node: a DDS participant, so inside a loopback-only namespace
+# (launch_scripts/isolate.sh; it warns if it cannot make one).
 # shellcheck source=SCRIPTDIR/python_env.sh
 (
     source "$repo/launch_scripts/python_env.sh"
-    python - <<'EOF'
+    # shellcheck source=SCRIPTDIR/isolate.sh
+    source "$repo/launch_scripts/isolate.sh"
+    farc_isolated python - <<'EOF'
 import rclpy
 from rclpy.context import Context
 ctx = Context()

@@ -3,11 +3,12 @@
 # with a 224.0.0.0/4 route), so DDS tests hear nobody and nobody hears them.
 #   tests/netns.sh python -m pytest tests/python
 # Needs root (or user namespaces); with FARC_NO_NETNS=1 it runs the command as it is.
+# Inside, FARC_NETNS=1 (launch_scripts/isolate.sh then runs commands as they are).
 set -euo pipefail
 if [[ "${FARC_NO_NETNS:-0}" == 1 ]]; then
     exec "$@"
 fi
-exec unshare --net bash -c '
+exec unshare --net env FARC_NETNS=1 bash -c '
     ip link set lo up
     ip link set lo multicast on
     ip route add 224.0.0.0/4 dev lo 2>/dev/null || true
