@@ -472,6 +472,10 @@ pub fn report() -> Result<String> {
             "## 1. Learning: the prediction error along the run (2 s windows ending at t), 180 s\n\n\
              Û, Ŵ columns: RMS over the whole run of |Û − U| / RMS |U| and ‖Ŵ − W‖_F / RMS ‖W‖_F, W = M⁻¹ \
              (only the combination Û + Ŵτ is identifiable along one trajectory: see paper-notes).\n\n\
+             Along the run, per second (the ground → orbit case with the study's noise; prediction, Û and Ŵ \
+             against the truth, task error, stiffness, adaptive norms): \
+             ![farc-learning along the run](figures/learning.png) (`docs/figures/learning.png`, written by the same \
+             command).\n\n\
              | model | noise | 2 s | 10 s | 30 s | 60 s | 62 s | 120 s | 180 s | Û vs U | Ŵ vs W | run |\n\
              |---|---|---|---|---|---|---|---|---|---|---|---|"
                 .into(),
@@ -537,4 +541,138 @@ pub fn report() -> Result<String> {
         let _ = writeln!(out);
     }
     Ok(out)
+}
+
+/// Per-second RMS of a run's learning against the plant's truth, for the figure.
+#[derive(Default)]
+struct Second {
+    qdd_err2: f64,
+    qdd_true2: f64,
+    u_err2: f64,
+    u_true2: f64,
+    w_err2: f64,
+    w_true2: f64,
+    task2: f64,
+    stiffness: f64,
+    theta_u_norm: f64,
+    theta_w_norm: f64,
+    eps_hat_max: f64,
+    rows: usize,
+}
+
+/// The figure of the learning along one run (`docs/figures/learning.png`): the ground →
+/// orbit case of §1 (study's noise, seed 1, switch at 60 s), per second: the relative
+/// prediction error, `Û` against `U` (absolute: in orbit `U` is small and a ratio means
+/// little), `Ŵ` against `M⁻¹` (relative), the task error, the effective stiffness and every
+/// adaptive norm.
+pub fn figure(path: &std::path::Path) -> Result<()> {
+    use crate::plots::{BLUE, GREEN, ORANGE, Panel, RED, Series, draw};
+    let sc = scenario(Schedule::GroundThenSpace { switch_at: 60.0 }, 180.0, 1.0, 1);
+    let spec = learning_spec(&sc, Some(LIMIT));
+    let mut secs: Vec<Second> = (0..sc.duration.ceil() as usize)
+        .map(|_| Second::default())
+        .collect();
+    let s = run_with(&sc, &spec, |r| {
+        let k = (r.t as usize).min(secs.len() - 1);
+        let w = &mut secs[k];
+        if let Some(a) = r.analysis {
+            w.qdd_err2 += a.qdd_err2;
+            w.qdd_true2 += a.qdd_true2;
+            w.u_err2 += a.u_err2;
+            w.u_true2 += a.u_true2;
+            w.w_err2 += a.w_err2;
+            w.w_true2 += a.w_true2;
+            w.stiffness = w.stiffness.max(a.stiffness);
+        }
+        w.task2 += r.task_error().powi(2);
+        w.theta_u_norm = w.theta_u_norm.max(r.adaptive.theta_u_norm);
+        w.theta_w_norm = w.theta_w_norm.max(r.adaptive.theta_w_norm);
+        w.eps_hat_max = w.eps_hat_max.max(r.adaptive.eps_hat_max);
+        w.rows += 1;
+    })?;
+    anyhow::ensure!(
+        s.diverged.is_none(),
+        "the figure's run diverged: {:?}",
+        s.diverged
+    );
+    let t = |k: usize| k as f64 + 0.5;
+    let series = |label: &str, color, f: &dyn Fn(&Second) -> f64| Series {
+        label: label.into(),
+        color,
+        dashed: false,
+        points: secs
+            .iter()
+            .enumerate()
+            .filter(|(_, w)| w.rows > 0)
+            .map(|(k, w)| (t(k), f(w)))
+            .collect(),
+    };
+    let panel = |title: &str, y: &str, series: Vec<Series>| Panel {
+        title: title.into(),
+        x_label: "t (s)".into(),
+        y_label: y.into(),
+        series,
+        equal_aspect: false,
+        marks: vec![(60.0, "switch to orbit".into())],
+    };
+    let rel = |a: f64, b: f64| (a / b.max(1e-300)).sqrt();
+    // ASCII labels: the embedded font has no combining accents, double bars or Greek.
+    let rms = |a: f64, rows: usize| (a / rows.max(1) as f64).sqrt();
+    let panels = vec![
+        panel(
+            "prediction error |U_hat + W_hat tau - qdd| / |qdd| (RMS per second)",
+            "log10",
+            vec![series("prediction", BLUE, &|w| {
+                rel(w.qdd_err2, w.qdd_true2).log10()
+            })],
+        ),
+        panel(
+            "U_hat against U (RMS per second)",
+            "rad/s^2",
+            vec![
+                series("|U_hat - U|", RED, &|w| rms(w.u_err2, w.rows)),
+                series("|U|", BLUE, &|w| rms(w.u_true2, w.rows)),
+            ],
+        ),
+        panel(
+            "W_hat against W = M^-1 (RMS per second)",
+            "relative",
+            vec![series("||W_hat - W||_F / ||W||_F", GREEN, &|w| {
+                rel(w.w_err2, w.w_true2)
+            })],
+        ),
+        panel(
+            "task error (RMS per second)",
+            "mm",
+            vec![series("task", BLUE, &|w| 1e3 * rms(w.task2, w.rows))],
+        ),
+        panel(
+            "effective feedback stiffness (largest per second)",
+            "N m/rad",
+            vec![series("stiffness", ORANGE, &|w| w.stiffness)],
+        ),
+        panel(
+            "adaptive norms (largest per second)",
+            "Frobenius",
+            vec![
+                series("||theta_u||", RED, &|w| w.theta_u_norm),
+                series("||theta_w||", GREEN, &|w| w.theta_w_norm),
+            ],
+        ),
+        panel(
+            "largest robust-gain estimate (per second)",
+            "eps_hat",
+            vec![series("eps_hat max", BLUE, &|w| w.eps_hat_max)],
+        ),
+    ];
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    draw(
+        path,
+        "farc-learning on the circle: ground, then orbit from 60 s (study's noise, 200 N m limit)",
+        &panels,
+        2,
+        (1400, 1300),
+    )
 }

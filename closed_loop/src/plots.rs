@@ -527,7 +527,10 @@ mod tests {
             let ((x0, x1), (y0, y1)) = bounds(&p, Some(px));
             let upp_x = (x1 - x0) / f64::from(px.0);
             let upp_y = (y1 - y0) / f64::from(px.1);
-            assert!((upp_x / upp_y - 1.0).abs() < 1e-12, "{px:?}: {upp_x} vs {upp_y}");
+            assert!(
+                (upp_x / upp_y - 1.0).abs() < 1e-12,
+                "{px:?}: {upp_x} vs {upp_y}"
+            );
             assert!(x0 < 0.55 && x1 > 1.15 && y0 < -0.3 && y1 > 0.3, "{px:?}");
         }
     }

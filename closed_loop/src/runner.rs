@@ -248,6 +248,12 @@ pub struct RowAnalysis {
     pub qdd_true2: f64,
     /// `FarcLaw::effective_stiffness` [N m/rad].
     pub stiffness: f64,
+    /// `|U_hat(x) - U(x)|^2` and `|U(x)|^2` [(rad/s^2)^2].
+    pub u_err2: f64,
+    pub u_true2: f64,
+    /// `||W_hat(x) - W(x)||_F^2` and `||W(x)||_F^2`, `W = M^-1` [(rad/(N m s^2))^2].
+    pub w_err2: f64,
+    pub w_true2: f64,
 }
 
 impl Row {
@@ -565,6 +571,10 @@ pub fn run_with(
                     qdd_err2: err2,
                     qdd_true2: true2,
                     stiffness: law.effective_stiffness(),
+                    u_err2: (0..n).map(|i| (terms.u_hat[i] - u_true[i]).powi(2)).sum(),
+                    u_true2: u_true.iter().map(|u| u * u).sum(),
+                    w_err2: (&terms.w_hat - &w_true).norm_squared(),
+                    w_true2: w_true.norm_squared(),
                 });
             }
         }

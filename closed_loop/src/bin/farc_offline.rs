@@ -208,6 +208,9 @@ enum Command {
     Learning {
         #[arg(long, default_value = "docs/learning.md")]
         out: PathBuf,
+        /// The figure of the learning along one run (PNG), linked from the report.
+        #[arg(long, default_value = "docs/figures/learning.png")]
+        figure: PathBuf,
     },
 }
 
@@ -504,7 +507,10 @@ fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Paper { out } => paper(&out, cli.quiet),
-        Command::Learning { out } => {
+        Command::Learning { out, figure } => {
+            closed_loop::learning_report::figure(&figure)
+                .with_context(|| format!("the figure {}", figure.display()))?;
+            eprintln!("wrote {}", figure.display());
             let report = closed_loop::learning_report::report()?;
             let old = std::fs::read_to_string(&out).unwrap_or_default();
             let text = closed_loop::study::keep_marked_sections(report, &old);
