@@ -7,6 +7,9 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
 step() { printf '\n=== %s\n' "$*"; }
 
+step "vendor/rustdds is RustDDS 0.15.1 + vendor/patches, every patched site marked"
+vendor/check.sh
+
 step "Python venv: ros-rclpy (Kilted, Fast DDS), message wheels, rosbags, pytest"
 launch_scripts/setup_python.sh
 
