@@ -7,7 +7,7 @@
 //! notation, or `1.5e-7` / `3.4e+35` when the exponent is large; `NaN`, `inf`, `-inf` as
 //! `std::fmt`): parsing a field gives back the exact `f64`, and the file is deterministic.
 //! Each row is formatted into one reused buffer and written with a single `write_all`
-//! (formatting with `std::fmt` cost ~40 % of `farc_offline run`; `BENCHMARKS.md`).
+//! (formatting with `std::fmt` cost ~40 % of `farc_offline run`; docs/benchmarks/2026-12-18-offline-output.md).
 
 use std::io::{self, Write};
 

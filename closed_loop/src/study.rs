@@ -1077,7 +1077,7 @@ mod tests {
 
     /// Study sections run on several threads give the bytes the sequential run gives (a
     /// subset of the study: sections 1, 9 and 12, 30 jobs of real closed-loop runs; the
-    /// whole study was compared by hand, BENCHMARKS.md).
+    /// whole study was compared by hand, docs/benchmarks/2026-12-18-study-on-all-cores.md).
     #[test]
     fn study_sections_on_several_threads_are_byte_identical_to_the_sequential_run() {
         let plan = || {

@@ -68,7 +68,7 @@ pub enum Start {
 /// RustDDS. RustDDS logs at `info` every time its writer-to-event-loop wake-up pipe is full
 /// (`mio_source: PollEventSender.send: Resource temporarily unavailable`): at 1 kHz that was
 /// ~1300 lines a second per node, formatted and written on RustDDS's event-loop thread
-/// (found by profiling the controller, BENCHMARKS.md "Where the time goes").
+/// (found by profiling the controller, docs/benchmarks/2026-12-13-dds-loop-profile.md).
 pub const DEFAULT_LOG_FILTER: &str = "info,rustdds=warn";
 
 /// Initialises `env_logger` with [`DEFAULT_LOG_FILTER`] unless `RUST_LOG` says otherwise.

@@ -10,7 +10,7 @@
 //! - `FARC_CPU=K`: pin the control thread to CPU K.
 //! - `FARC_LOCK_MEMORY=1`: `mlockall(MCL_CURRENT | MCL_FUTURE)`, no page faults in the loop.
 //!
-//! Environment variables rather than ROS parameters for now (BENCHMARKS.md says why).
+//! Environment variables rather than ROS parameters for now (docs/benchmarks/2026-12-13-dds-loop.md, "Improvements", says why).
 
 fn env_u32(name: &str) -> Option<u32> {
     let v = std::env::var(name).ok()?;

@@ -21,7 +21,7 @@
 //!   removes stolen time from the thread's CPU time) or the timer fired late.
 //!
 //! A stall's cause is its largest part. Sampling costs one `clock_gettime`, one `pread` and
-//! one `getrusage` per iteration (BENCHMARKS.md "DDS loop"); nothing allocates after [`ThreadSched::open`].
+//! one `getrusage` per iteration (docs/benchmarks/2026-12-13-overrun-attribution.md); nothing allocates after [`ThreadSched::open`].
 
 use std::time::Duration;
 

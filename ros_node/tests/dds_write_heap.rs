@@ -4,7 +4,7 @@
 //! figures are its own).
 //!
 //! Why: heaptrack attributed a growing share of the controller's live heap to the CDR
-//! serialization of `/diagnostics` (BENCHMARKS.md, "Memory after the fixes"). That was the
+//! serialization of `/diagnostics` (docs/benchmarks/2026-12-16-memory-after-the-fixes.md). That was the
 //! writer's history of 10 messages, whose buffers had grown by doubling; this test bounds
 //! what a message can leave behind: after a warm-up, the heap in use may grow by less than
 //! 8 bytes per message written. A leak of even the smallest heap block per message would be

@@ -7,7 +7,8 @@ heaptrack_print writes its massif-format snapshots (one per change of the live t
 throttled) to a temporary file; a snapshot's `mem_heap_B` is the bytes live at that
 instant, as requested from malloc (no allocator overhead, no chunks cached by glibc). The
 256 KiB receive chunks of RustDDS come and go, which lifts single snapshots; the floor is
-what stays. Used for the soak setup's controller in BENCHMARKS.md (tests/bench/heaptrack_loop_bench.sh)."""
+what stays. Used for the soak setup's controller in docs/benchmarks/2026-12-17-memory-settled.md
+(tests/bench/heaptrack_loop_bench.sh)."""
 import argparse
 import os
 import subprocess

@@ -17,7 +17,7 @@
 //!   `/joint_states` at `--rate` Hz, each state `k` tagged by `q = k * 1e-7 rad`; the
 //!   controller runs the PD law with a zero reference and no gravity term, so the command
 //!   `tau = -kp q` decodes back to `k` (the PD law costs 0.04 µs against FARC's ~1 µs,
-//!   BENCHMARKS.md "Offline core"). Latency of `k` = arrival of the first command computed
+//!   docs/benchmarks/2026-12-13-offline-core.md). Latency of `k` = arrival of the first command computed
 //!   from `k` (timestamped in the bench's receiving task, as `plant_sim` receives commands)
 //!   minus the instant just before state `k` was published. "Late" > 20 % of the period,
 //!   "too late" > one period (iRobot ros2-performance's definitions). `timer`: the
