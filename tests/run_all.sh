@@ -47,11 +47,10 @@ tests/netns.sh cargo test --offline --workspace --all-features --exclude system_
 tests/netns.sh cargo test --offline --release -p system_tests
 
 step "RustDDS as we patched it (vendor/rustdds, see vendor/README.md): its own unit tests"
-# Its own lockfile and dev-dependencies, so its own target dir; some tests open sockets.
-CARGO_TARGET_DIR=target/vendor-rustdds cargo test --release --locked \
-    --manifest-path vendor/rustdds/Cargo.toml --lib --no-run
-CARGO_TARGET_DIR=target/vendor-rustdds tests/netns.sh cargo test --offline --release --locked \
-    --manifest-path vendor/rustdds/Cargo.toml --lib
+# Built with our Cargo.lock and our build's features (vendor/test.sh says how); some of
+# the tests open sockets, so they run inside the namespace.
+vendor/test.sh build
+tests/netns.sh vendor/test.sh run
 
 step "Python tests (rclpy as a real ROS 2 client)"
 # shellcheck source=../launch_scripts/python_env.sh
