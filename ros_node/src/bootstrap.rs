@@ -68,7 +68,7 @@ pub enum Start {
 /// RustDDS. RustDDS logs at `info` every time its writer-to-event-loop wake-up pipe is full
 /// (`mio_source: PollEventSender.send: Resource temporarily unavailable`): at 1 kHz that was
 /// ~1300 lines a second per node, formatted and written on RustDDS's event-loop thread
-/// (found by profiling the controller, BENCHMARKS.md "Where the time goes").
+/// (found by profiling the controller, docs/benchmarks/2026-12-13-dds-loop-profile.md).
 ///
 /// `ros2_client::distributions` is off: ros2-client warns "ROS_DISTRO is not set" whenever
 /// no ROS environment is sourced, which a node of this project does not need;
