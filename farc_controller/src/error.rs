@@ -42,6 +42,10 @@ pub enum StepError {
     /// was before the step.
     #[error("control law produced a non-finite {what}")]
     NonFiniteOutput { what: &'static str },
+    /// A model-based law's matrix is singular at this state (the offline runner's
+    /// computed torque: `W(x)`).
+    #[error("{what} is singular")]
+    Singular { what: &'static str },
 }
 
 pub(crate) fn check_input(what: &'static str, v: &[f64], n: usize) -> Result<(), StepError> {

@@ -7,6 +7,8 @@
 //! - [`pd`]: the paper's PD baseline with a gravity term.
 //! - [`prediction`]: the live, filtered prediction error of the law's model `U_hat + W_hat tau`.
 //! - [`trajectory`]: reference generators (the Table 2 circle via inverse kinematics, ...).
+//! - [`period`]: one control period (staleness, trajectory time, `dt`, zero-torque fallback,
+//!   monitor cadence) as the node's loops and the offline runner all run it.
 //! - [`Controller`]: either law behind one `step`.
 
 // Index loops mirror the papers' index notation (r_i, tau_cj, theta_w_ij).
@@ -17,6 +19,7 @@ pub mod error;
 pub mod fuzzy;
 pub mod law;
 pub mod pd;
+pub mod period;
 pub mod prediction;
 pub mod trajectory;
 
@@ -27,6 +30,7 @@ pub use law::{
     Adaptation, AdaptiveNorms, AdaptiveState, FarcLaw, FarcParams, FarcTerms, Robustness,
 };
 pub use pd::{GravityModel, PdController, PdParams};
+pub use period::{ControlCore, Law, PeriodError, PeriodParams, Status, StatusKind, Wake};
 pub use trajectory::{Circle, Elbow, RefSample, Trajectory, TrajectoryConfig};
 
 /// Either controller behind one interface.

@@ -1,7 +1,8 @@
 //! Invariant: the per-period hot path of the controllers allocates nothing on the heap.
-//! After construction (and, for FARC, one warm-up step), `FarcLaw::step`, `PdController::step`
-//! and `Trajectory::sample` of the Table 2 circle make zero calls to the global allocator
-//! (alloc, alloc_zeroed or realloc) over 1000 consecutive calls.
+//! After construction (and, for FARC, one warm-up step), `FarcLaw::step`, `PdController::step`,
+//! `Trajectory::sample` of the Table 2 circle and `ControlCore::period` (every trigger, with
+//! fresh, stale and missing state and a failing step) make zero calls to the global
+//! allocator (alloc, alloc_zeroed or realloc) over 1000 consecutive calls.
 //!
 //! A counting `#[global_allocator]` (`alloc_counter`) counts only while a thread-local
 //! window is open on the calling thread, so the test harness's own allocations are not
@@ -10,6 +11,7 @@
 use alloc_counter::{CountingAlloc, allocations_in};
 use std::hint::black_box;
 
+use farc_controller::period::{ControlCore, PeriodParams, Sample, Trigger, Wake};
 use farc_controller::{
     Circle, FarcLaw, FarcParams, PdController, PdParams, RefSample, Trajectory, TrajectoryConfig,
 };
@@ -131,4 +133,76 @@ fn circle_sample_allocates_nothing() {
         n, 0,
         "Trajectory::sample allocated {n} times in {STEPS} calls"
     );
+}
+
+#[test]
+fn control_core_period_allocates_nothing_for_any_trigger_or_status() {
+    const MS: i64 = 1_000_000;
+    for trigger in [Trigger::Timer, Trigger::State, Trigger::SimClock] {
+        let params = PeriodParams {
+            trigger,
+            rate_hz: 1000.0,
+            state_timeout_s: 0.05,
+            monitor_every: 10,
+        };
+        let mut core = ControlCore::<i64>::new(params, TrajectoryConfig::default(), 2).unwrap();
+        let mut law = FarcLaw::new(FarcParams::paper(2)).unwrap();
+        let circle = Circle::default();
+        let mut r = RefSample::zeros(2);
+        let (mut q, mut qd) = ([0.0; 2], [0.0; 2]);
+        let wake = |ns: i64| match trigger {
+            Trigger::Timer => Wake::Timer {
+                deadline: ns,
+                woke: ns,
+                skipped: 0,
+            },
+            Trigger::State => Wake::State { now: ns },
+            Trigger::SimClock => Wake::SimClock { clock: Some(ns) },
+        };
+        circle.sample(0.0, &mut r);
+        measured(&r, 0, &mut q, &mut qd);
+        let first = Sample {
+            seq: 1,
+            stamp: 0,
+            received: 0,
+            q: &q,
+            qd: &qd,
+        };
+        core.period(&mut law, wake(0), Some(first)).unwrap(); // warm-up, outside the window
+        let (mut sent, mut zero) = (0u32, 0u32);
+        let n = allocations_in(|| {
+            for k in 1..=STEPS as i64 {
+                let t = k * MS;
+                circle.sample(k as f64 * DT, &mut r);
+                measured(&r, k as usize, &mut q, &mut qd);
+                if k % 250 == 0 {
+                    qd[1] = f64::NAN; // a step the law refuses: zero torque
+                }
+                // Periods 400..500: no new state (stale after 50 ms).
+                let fresh = !(400..500).contains(&k);
+                let s = Sample {
+                    seq: if fresh { k as u64 + 1 } else { 400 },
+                    stamp: if fresh { t } else { 399 * MS },
+                    received: if fresh { t } else { 399 * MS },
+                    q: &q,
+                    qd: &qd,
+                };
+                let state = (!(600..=650).contains(&k)).then_some(s);
+                if let Some(p) = core.period(&mut law, wake(t), state) {
+                    black_box(p.tau[0]);
+                    if p.status.is_law_torque() {
+                        sent += 1;
+                    } else {
+                        zero += 1;
+                    }
+                }
+            }
+            black_box(core.stop()[0]);
+        });
+        assert_eq!(n, 0, "{trigger:?}: ControlCore::period allocated {n} times");
+        assert!(
+            sent > 800 && zero > 40,
+            "{trigger:?}: {sent} law periods, {zero} zero"
+        );
+    }
 }
