@@ -6,16 +6,19 @@
 //!    released at rest);
 //! 2. the plant state is measured (with optional Gaussian noise) into a delay line; the
 //!    controller sees the measurement from `delay_periods` periods earlier;
-//! 3. the reference is sampled at `t`; the controller computes the torque;
+//! 3. the controller's period runs as the node runs it (`farc_controller::period`, with a
+//!    timer on `t` and the measurement always fresh): the reference is sampled at `t`, the
+//!    controller computes the torque;
 //! 4. the row for `t` is emitted (state at `t`, reference at `t`, torque applied over
 //!    `[t, t + dt)`);
 //! 5. the plant integrates `dt` with that torque held (RK4, `substeps` sub-steps).
 //!
 //! Everything is deterministic: the same scenario and seed give bit-identical rows.
 
+use farc_controller::period::{ControlCore, Law, PeriodParams, Sample, Status, Trigger, Wake};
 use farc_controller::{
-    AdaptiveNorms, Controller, FarcLaw, FarcParams, PdController, PdParams, RefSample, Trajectory,
-    TrajectoryConfig,
+    AdaptiveNorms, Controller, FarcLaw, FarcParams, PdController, PdParams, RefSample, StepError,
+    Trajectory, TrajectoryConfig,
 };
 use nalgebra::DMatrix;
 use plant_sim::{ArmParams, Mode, Plant};
@@ -120,6 +123,43 @@ pub struct ComputedTorque {
     pub kd: f64,
     /// Per-joint torque limit [N m] (`inf` = none).
     pub torque_limit: f64,
+}
+
+/// [`ComputedTorque`] as a [`Law`] for one period, with the plant's true `U(x)`, `W(x)`
+/// at this period's state.
+struct ComputedTorqueStep<'a> {
+    c: &'a ComputedTorque,
+    u_true: &'a [f64],
+    w_true: &'a DMatrix<f64>,
+}
+
+impl Law for ComputedTorqueStep<'_> {
+    fn step_into(
+        &mut self,
+        q: &[f64],
+        qd: &[f64],
+        reference: &RefSample,
+        _dt: f64,
+        tau: &mut [f64],
+    ) -> Result<bool, StepError> {
+        let (c, n) = (self.c, tau.len());
+        let y = nalgebra::DVector::from_fn(n, |i, _| {
+            reference.qdd[i] + c.kd * (reference.qd[i] - qd[i]) + c.kp * (reference.q[i] - q[i])
+                - self.u_true[i]
+        });
+        let solved = self
+            .w_true
+            .clone()
+            .lu()
+            .solve(&y)
+            .ok_or(StepError::Singular { what: "W(x)" })?;
+        let mut saturated = false;
+        for i in 0..n {
+            tau[i] = solved[i].clamp(-c.torque_limit, c.torque_limit);
+            saturated |= solved[i].abs() > c.torque_limit;
+        }
+        Ok(saturated)
+    }
 }
 
 /// The controller to run.
@@ -425,8 +465,18 @@ pub fn run_with(
         ChaCha8Rng::seed_from_u64(scenario.noise.map_or(0, |n| n.seed) ^ 0x9e37_79b9_7f4a_7c15);
     let mut held: Option<(Vec<f64>, Vec<f64>)> = None;
     let mut garbage = (vec![0.0; n], vec![0.0; n]);
-    // Trajectory time origin (moved by a controller restart).
-    let mut t_ref0 = 0.0;
+    // The control period, on the runner's clock `t = k dt` [s] (a restart moves its
+    // trajectory origin).
+    let mut core = ControlCore::<f64>::new(
+        PeriodParams {
+            trigger: Trigger::Timer,
+            rate_hz: scenario.rate_hz,
+            state_timeout_s: f64::INFINITY,
+            monitor_every: 1,
+        },
+        scenario.trajectory.clone(),
+        n,
+    )?;
 
     for k in 0..scenario.periods() {
         let t = k as f64 * dt;
@@ -437,7 +487,7 @@ pub fn run_with(
                 if controller.is_some() {
                     controller = Some(spec.build()?);
                 }
-                t_ref0 = t;
+                core.restart();
             }
             if let Disturbance::FreezeAdaptation { at } = *d
                 && (t - at).abs() < 0.5 * dt
@@ -494,38 +544,41 @@ pub fn run_with(
             held = None;
         }
 
-        scenario.trajectory.sample(t - t_ref0, &mut reference);
-        let stepped = match (&mut controller, &ct) {
-            (Some(c), _) => c
-                .step(q_meas, qd_meas, &reference, dt, &mut row.tau)
-                .map_err(|e| e.to_string()),
+        let sample = Sample {
+            seq: k as u64 + 1,
+            stamp: t,
+            received: t,
+            q: q_meas,
+            qd: qd_meas,
+        };
+        let wake = Wake::Timer {
+            deadline: t,
+            woke: t,
+            skipped: 0,
+        };
+        let period = match (&mut controller, &ct) {
+            (Some(c), _) => core.period(c, wake, Some(sample)),
             (None, Some(c)) => {
                 plant.true_u_w(&mut u_true, &mut w_true)?;
-                let y = nalgebra::DVector::from_fn(n, |i, _| {
-                    reference.qdd[i]
-                        + c.kd * (reference.qd[i] - qd_meas[i])
-                        + c.kp * (reference.q[i] - q_meas[i])
-                        - u_true[i]
-                });
-                match w_true.clone().lu().solve(&y) {
-                    Some(tau) => {
-                        for i in 0..n {
-                            row.tau[i] = tau[i].clamp(-c.torque_limit, c.torque_limit);
-                        }
-                        Ok(())
-                    }
-                    None => Err("W(x) is singular".to_string()),
-                }
+                let mut law = ComputedTorqueStep {
+                    c,
+                    u_true: &u_true,
+                    w_true: &w_true,
+                };
+                core.period(&mut law, wake, Some(sample))
             }
             (None, None) => unreachable!("a spec is a law or computed torque"),
-        };
-        if let Err(e) = stepped {
+        }
+        .expect("a timer period is always due");
+        if let Status::StepFailed(e) = &period.status {
             summary.diverged = Some(Divergence {
                 t,
                 reason: format!("controller: {e}"),
             });
             break;
         }
+        row.tau.copy_from_slice(period.tau);
+        let reference = core.reference();
         row.t = t;
         row.q.copy_from_slice(plant.q());
         row.qd.copy_from_slice(plant.qd());
