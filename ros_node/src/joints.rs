@@ -43,16 +43,39 @@ pub enum Rejection {
     CommandNonFinite { index: usize, value: f64 },
 }
 
-impl Rejection {
-    /// Short counter key for diagnostics.
-    pub fn kind(&self) -> &'static str {
+/// What a [`Rejection`] is counted as (each node keeps one counter per kind).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum RejectionKind {
+    MissingJoint,
+    BadLength,
+    NonFinite,
+    NoVelocity,
+}
+
+impl RejectionKind {
+    /// The counter's key in `/diagnostics` (`dropped_<key>`).
+    pub fn as_str(self) -> &'static str {
         match self {
-            Rejection::MissingJoint(_) => "missing_joint",
-            Rejection::Length { .. } | Rejection::NoPositions => "bad_length",
-            Rejection::NonFinite { .. } => "non_finite",
-            Rejection::NoVelocityYet | Rejection::StampNotIncreasing { .. } => "no_velocity",
-            Rejection::CommandLength { .. } => "bad_length",
-            Rejection::CommandNonFinite { .. } => "non_finite",
+            RejectionKind::MissingJoint => "missing_joint",
+            RejectionKind::BadLength => "bad_length",
+            RejectionKind::NonFinite => "non_finite",
+            RejectionKind::NoVelocity => "no_velocity",
+        }
+    }
+}
+
+impl Rejection {
+    /// Which counter counts it.
+    pub fn kind(&self) -> RejectionKind {
+        match self {
+            Rejection::MissingJoint(_) => RejectionKind::MissingJoint,
+            Rejection::Length { .. } | Rejection::NoPositions => RejectionKind::BadLength,
+            Rejection::NonFinite { .. } => RejectionKind::NonFinite,
+            Rejection::NoVelocityYet | Rejection::StampNotIncreasing { .. } => {
+                RejectionKind::NoVelocity
+            }
+            Rejection::CommandLength { .. } => RejectionKind::BadLength,
+            Rejection::CommandNonFinite { .. } => RejectionKind::NonFinite,
         }
     }
 }

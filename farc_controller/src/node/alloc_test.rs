@@ -111,7 +111,7 @@ fn one_loop_iteration_allocates_nothing_on_our_side() {
         // The subscriber's side: a fresh state near the circle's start.
         let buf = input.input_buffer_mut();
         buf.seq = k as u64 + 1;
-        buf.received = Some(Instant::now());
+        buf.received = Instant::now();
         buf.stamp_ns = k as i64 * 1_000_000;
         buf.q[..2].copy_from_slice(&[0.3 + 1e-4 * k as f64, 1.2]);
         buf.qd[..2].copy_from_slice(&[0.01, -0.02]);

@@ -1,5 +1,11 @@
 //! The control loop thread and the subscription tasks that feed it.
 //!
+//! The loop is a thin trigger: a fixed-rate timer (`run_wall`), a new joint state
+//! (`run_state_triggered`) or the simulated clock (`run_sim`) wakes it, and it hands the
+//! time and the latest state to the library's control period
+//! (`farc_controller::period::ControlCore`, which decides staleness, the trajectory time,
+//! `dt`, the zero-torque fallback and the monitor cadence), then publishes what that returns.
+//!
 //! One iteration of the real-time loop allocates nothing on the heap on our side (test:
 //! `alloc_test.rs`): the state comes through a triple buffer, the law and the reference are
 //! allocation-free, the outgoing messages are the fixed-size forms of `msgs::fixed`, and the
@@ -13,13 +19,14 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::Result;
-use farc_controller::prediction::PredictionMonitor;
-use farc_controller::{
-    AdaptiveNorms, FarcLaw, PdController, RefSample, Trajectory, TrajectoryConfig,
+use farc_controller::period::{
+    ControlCore, Law, PeriodParams, Sample, Status, StatusKind, Trigger as CoreTrigger, Wake,
 };
+use farc_controller::prediction::PredictionMonitor;
+use farc_controller::{AdaptiveNorms, FarcLaw, PdController, RefSample};
 use futures::StreamExt;
 use msgs::{Clock, DiagnosticArray, DiagnosticStatus, Header, JointState, KeyValue, Time};
-use ros_node::joints::{JointStateMapper, MappedState, Throttle};
+use ros_node::joints::{JointStateMapper, MappedState, RejectionKind, Throttle};
 use ros_node::params::{Changes, ParameterStore};
 use ros_node::sched::{StallCause, StallTotals};
 use ros_node::stream::{StreamMonitor, StreamTotals};
@@ -88,7 +95,8 @@ impl LoopIo {
 pub struct StateSample {
     /// 0 = none yet; increments with every accepted message.
     pub seq: u64,
-    pub received: Option<Instant>,
+    /// When the subscriber accepted it (meaningless while `seq` is 0).
+    pub received: Instant,
     pub stamp_ns: i64,
     pub q: [f64; MAX_JOINTS],
     pub qd: [f64; MAX_JOINTS],
@@ -99,7 +107,7 @@ impl StateSample {
     pub fn empty() -> Self {
         StateSample {
             seq: 0,
-            received: None,
+            received: Instant::now(),
             stamp_ns: 0,
             q: [0.0; MAX_JOINTS],
             qd: [0.0; MAX_JOINTS],
@@ -192,7 +200,7 @@ async fn state_task(
                 seq += 1;
                 let buf = input.input_buffer_mut();
                 buf.seq = seq;
-                buf.received = Some(Instant::now());
+                buf.received = Instant::now();
                 buf.stamp_ns = mapped.stamp_ns;
                 buf.q[..n].copy_from_slice(&mapped.q);
                 buf.qd[..n].copy_from_slice(&mapped.qd);
@@ -203,10 +211,10 @@ async fn state_task(
             }
             Err(rejection) => {
                 let c = match rejection.kind() {
-                    "missing_joint" => &counters.missing_joint,
-                    "bad_length" => &counters.bad_length,
-                    "non_finite" => &counters.non_finite,
-                    _ => &counters.no_velocity,
+                    RejectionKind::MissingJoint => &counters.missing_joint,
+                    RejectionKind::BadLength => &counters.bad_length,
+                    RejectionKind::NonFinite => &counters.non_finite,
+                    RejectionKind::NoVelocity => &counters.no_velocity,
                 };
                 c.fetch_add(1, Ordering::Relaxed);
                 if let Some(s) = throttle.ready(Instant::now()) {
@@ -240,7 +248,8 @@ pub struct DiagSnapshot {
     stamp_ns: i64,
     controller: ControllerKind,
     gravity_mode: GravityMode,
-    last_state: &'static str,
+    /// What the last period did (its `state_label` is the `state` key).
+    last_status: StatusKind,
     state_age: Option<Duration>,
     rate_hz: u32,
     periods: u64,
@@ -275,41 +284,129 @@ pub struct DiagSnapshot {
     prediction_window_s: f64,
 }
 
-/// Everything the loop owns.
-pub struct ControlLoop {
-    cfg: Config,
+/// The control thread's outgoing messages, built in place every period, and their
+/// publishers.
+struct Outbox {
     io: LoopIo,
-    /// The outgoing messages, built in place every period.
     command: CommandMsg,
     reference_msg: MonitorMsg,
     error_msg: MonitorMsg,
+}
+
+impl Outbox {
+    /// Fill the outgoing messages in place (no allocation): the command from `tau`, and
+    /// with a monitor sample, the reference and the tracking error `reference - (q, qd)`.
+    fn prepare(
+        &mut self,
+        stamp_ns: i64,
+        tau: &[f64],
+        monitor: Option<(&RefSample, &[f64], &[f64])>,
+    ) {
+        self.command.data.as_mut_slice().copy_from_slice(tau);
+        let Some((reference, q, qd)) = monitor else {
+            return;
+        };
+        let stamp = Time::from_nanos(stamp_ns);
+        let (r, e) = (&mut self.reference_msg, &mut self.error_msg);
+        r.stamp = stamp;
+        e.stamp = stamp;
+        r.position.as_mut_slice().copy_from_slice(&reference.q);
+        r.velocity.as_mut_slice().copy_from_slice(&reference.qd);
+        for (ei, (ri, qi)) in e
+            .position
+            .as_mut_slice()
+            .iter_mut()
+            .zip(reference.q.iter().zip(q))
+        {
+            *ei = ri - qi;
+        }
+        for (ei, (ri, qi)) in e
+            .velocity
+            .as_mut_slice()
+            .iter_mut()
+            .zip(reference.qd.iter().zip(qd))
+        {
+            *ei = ri - qi;
+        }
+    }
+
+    /// Hand the prepared messages to DDS (RustDDS serializes and sends them).
+    /// Failures are counted by each publisher, by reason.
+    fn send(&mut self, monitor: bool) {
+        self.io.command_pub.publish(self.command);
+        if monitor {
+            self.io.reference_pub.publish(self.reference_msg.clone());
+            self.io.error_pub.publish(self.error_msg.clone());
+        }
+    }
+}
+
+/// What one wake of the loop did.
+struct Iteration {
+    /// A period was due: its messages are prepared.
+    due: Option<Due>,
+    /// Age of the latest state on the wall clock (`None` on sim time or without state).
+    state_age: Option<Duration>,
+}
+
+/// A period whose messages are prepared.
+struct Due {
+    /// The law ran on a fresh state (it may have failed); else zero torque for want of one.
+    stepped: bool,
+    /// The monitor topics are due.
+    monitor: bool,
+    /// The stamp of the prepared messages [ns].
+    stamp_ns: i64,
+}
+
+/// Everything the loop owns.
+pub struct ControlLoop {
+    cfg: Config,
+    out: Outbox,
     diag_tx: SyncSender<DiagSnapshot>,
     farc: FarcLaw,
     pd: PdController,
     /// How well the FARC model predicts the measured acceleration (`/diagnostics`).
     prediction: PredictionMonitor,
-    trajectory: TrajectoryConfig,
-    reference: RefSample,
+    /// The control period: staleness, trajectory time, `dt`, zero torque, monitor cadence.
+    core: ControlCore<i64>,
+    /// Origin of the loop's wall clock: `Instant`s enter the core as ns since it.
+    epoch: Instant,
     output: Output<StateSample>,
     counters: Arc<Counters>,
-    q: Vec<f64>,
-    qd: Vec<f64>,
-    tau: Vec<f64>,
-    /// Trajectory start (wall: Instant of the first fresh state; sim: its stamp).
-    t0_wall: Option<Instant>,
-    t0_sim: Option<i64>,
-    step_failures: u64,
     snapshots_dropped: u64,
-    stale_periods: u64,
-    periods: u64,
-    saturated_periods: u64,
-    last_state: &'static str,
+    last_status: StatusKind,
     diag_due: Instant,
     window_overruns_start: u64,
     window_dropped_start: u64,
     window_periods_start: u64,
     window_saturated_start: u64,
     throttle: Throttle,
+}
+
+/// The control period's parameters from the node's.
+fn period_params(cfg: &Config) -> PeriodParams {
+    PeriodParams {
+        trigger: if cfg.use_sim_time {
+            CoreTrigger::SimClock
+        } else {
+            match cfg.trigger {
+                Trigger::Timer => CoreTrigger::Timer,
+                Trigger::State => CoreTrigger::State,
+            }
+        },
+        rate_hz: f64::from(cfg.rate_hz),
+        state_timeout_s: cfg.state_timeout_s,
+        monitor_every: cfg.monitor_every,
+    }
+}
+
+/// `t - epoch` [ns], negative before it.
+fn ns_since(epoch: Instant, t: Instant) -> i64 {
+    match t.checked_duration_since(epoch) {
+        Some(d) => d.as_nanos() as i64,
+        None => -(epoch.duration_since(t).as_nanos() as i64),
+    }
 }
 
 /// Start the subscription tasks and run the loop on its own thread until `stop`.
@@ -440,15 +537,16 @@ pub fn diagnostics_message(
     c: &Counters,
     hardware_id: &str,
 ) -> DiagnosticArray {
-    let (level, message) = if snap.step_failures > 0 && snap.last_state == "ok" {
+    let state_ok = snap.last_status.had_fresh_state();
+    let (level, message) = if snap.step_failures > 0 && state_ok {
         (
             DiagnosticStatus::ERROR,
             format!("{} control step failures", snap.step_failures),
         )
-    } else if snap.last_state != "ok" {
+    } else if !state_ok {
         (
             DiagnosticStatus::WARN,
-            format!("{}: publishing zero torque", snap.last_state),
+            format!("{}: publishing zero torque", snap.last_status.state_label()),
         )
     } else if snap.new_overruns > 0 || snap.new_drops > 0 {
         (
@@ -486,7 +584,7 @@ pub fn diagnostics_message(
                 GravityMode::Space => "space",
             },
         ),
-        KeyValue::new("state", snap.last_state),
+        KeyValue::new("state", snap.last_status.state_label()),
         KeyValue::new(
             "state_age_ms",
             snap.state_age
@@ -683,38 +781,27 @@ impl ControlLoop {
             farc: FarcLaw::new(cfg.farc.clone())?,
             pd: PdController::new(cfg.pd.clone())?,
             prediction: PredictionMonitor::new(n, cfg.prediction_bandwidth_rad_s, window),
-            trajectory: cfg.trajectory.clone(),
-            reference: RefSample::zeros(n),
+            core: ControlCore::new(period_params(&cfg), cfg.trajectory.clone(), n)?,
+            epoch: Instant::now(),
             output,
             counters,
-            q: vec![0.0; n],
-            qd: vec![0.0; n],
-            tau: vec![0.0; n],
-            command: CommandMsg::zeros(n),
-            reference_msg: MonitorMsg::new(names.clone()),
-            error_msg: MonitorMsg::new(names),
+            out: Outbox {
+                io,
+                command: CommandMsg::zeros(n),
+                reference_msg: MonitorMsg::new(names.clone()),
+                error_msg: MonitorMsg::new(names),
+            },
             diag_tx,
-            t0_wall: None,
-            t0_sim: None,
-            step_failures: 0,
             snapshots_dropped: 0,
-            stale_periods: 0,
-            periods: 0,
-            saturated_periods: 0,
-            last_state: "no state yet",
+            last_status: StatusKind::NoStateYet,
             diag_due: Instant::now(),
             window_overruns_start: 0,
             window_dropped_start: 0,
             window_periods_start: 0,
             window_saturated_start: 0,
             throttle: Throttle::new(Duration::from_secs(1)),
-            io,
             cfg,
         })
-    }
-
-    fn n(&self) -> usize {
-        self.cfg.joints.len()
     }
 
     fn apply_changes(&mut self, changes: &mut UnboundedReceiver<Changes>, store: &ParameterStore) {
@@ -749,6 +836,9 @@ impl ControlLoop {
                 if let Err(e) = self.pd.set_params(pd) {
                     log::error!("PD parameters not applied: {e}");
                 }
+                if let Err(e) = self.core.set_params(period_params(&cfg)) {
+                    log::error!("control period parameters not applied: {e}");
+                }
                 self.cfg = cfg;
             }
             // The validator accepted the change, so this cannot happen; keep running.
@@ -756,130 +846,76 @@ impl ControlLoop {
         }
     }
 
-    /// One control step at trajectory time `t` [s] over `dt` [s] from the latest state.
-    fn step(&mut self, t: f64, dt: f64) {
-        self.trajectory.sample(t, &mut self.reference);
-        let result = match self.cfg.controller {
-            ControllerKind::Farc | ControllerKind::FarcPrinted | ControllerKind::FarcLearning => {
-                self.farc
-                    .step(&self.q, &self.qd, &self.reference, dt)
-                    .map(|terms| {
-                        self.tau.copy_from_slice(terms.tau.as_slice());
-                        terms.saturated
-                    })
-            }
-            ControllerKind::Pd => self
-                .pd
-                .step(&self.q, &self.qd, &self.reference)
-                .map(|terms| {
-                    self.tau.copy_from_slice(&terms.tau);
-                    terms.saturated
-                }),
-        };
-        match result {
-            Ok(saturated) => {
-                if saturated {
-                    self.saturated_periods += 1;
-                }
-                if self.tau.iter().any(|v| !v.is_finite()) {
-                    self.tau.fill(0.0);
-                    self.step_failures += 1;
-                    self.prediction.reset();
-                } else if self.cfg.controller == ControllerKind::Pd {
-                    self.prediction.reset();
-                } else {
-                    // The model's prediction with the torque actually sent.
-                    let t = self.farc.terms();
-                    self.prediction
-                        .update(&self.qd, t.u_hat.as_slice(), &t.w_hat, &self.tau, dt);
-                }
-            }
-            Err(e) => {
-                self.tau.fill(0.0);
-                self.step_failures += 1;
-                self.prediction.reset();
-                if let Some(s) = self.throttle.ready(Instant::now()) {
-                    log::error!("control step failed, zero torque: {e} ({s} more suppressed)");
-                }
-            }
-        }
-    }
-
-    /// No fresh state: zero torque, counted, and the reason for diagnostics.
-    fn hold_zero(&mut self, had_state: bool) {
-        self.tau.fill(0.0);
-        // The arm gets zero torque, not the law's: the prediction restarts with the law.
-        self.prediction.reset();
-        self.stale_periods += 1;
-        self.last_state = if had_state {
-            "stale state"
-        } else {
-            "no state yet"
-        };
-    }
-
-    fn load_state(&mut self) -> Option<(u64, Option<Instant>, i64)> {
-        let n = self.n();
+    /// One wake of the loop: the latest state and `wake` go to the control period; when
+    /// a period is due its messages are prepared (stamped with the period's time on sim
+    /// time, else with the wall clock) and the prediction monitor is fed. Allocates
+    /// nothing.
+    fn period(&mut self, wake: Wake<i64>) -> Iteration {
+        let n = self.cfg.joints.len();
         let st = self.output.read();
-        if st.seq == 0 {
-            return None;
+        let state = (st.seq != 0).then(|| Sample {
+            seq: st.seq,
+            stamp: st.stamp_ns,
+            received: ns_since(self.epoch, st.received),
+            q: &st.q[..n],
+            qd: &st.qd[..n],
+        });
+        let woke_ns = match wake {
+            Wake::Timer { woke, .. } => Some(woke),
+            Wake::State { now } => Some(now),
+            Wake::SimClock { .. } => None,
+        };
+        let state_age = woke_ns
+            .zip(state)
+            .map(|(now, s)| Duration::from_nanos((now - s.received).max(0) as u64));
+        let farc_active = self.cfg.controller != ControllerKind::Pd;
+        let law: &mut dyn Law = if farc_active {
+            &mut self.farc
+        } else {
+            &mut self.pd
+        };
+        let Some(p) = self.core.period(law, wake, state) else {
+            return Iteration {
+                due: None,
+                state_age,
+            };
+        };
+        if p.status.is_law_torque() && farc_active {
+            // The model's prediction with the torque actually sent.
+            let t = self.farc.terms();
+            self.prediction
+                .update(p.qd, t.u_hat.as_slice(), &t.w_hat, p.tau, p.dt);
+        } else {
+            // The arm gets zero torque or the PD's: the prediction restarts with the law.
+            self.prediction.reset();
         }
-        self.q.copy_from_slice(&st.q[..n]);
-        self.qd.copy_from_slice(&st.qd[..n]);
-        Some((st.seq, st.received, st.stamp_ns))
-    }
-
-    /// Fill the outgoing messages in place (no allocation): the command from `tau`, and
-    /// when `monitor`, the reference and the tracking error.
-    fn prepare(&mut self, stamp_ns: i64, monitor: bool) {
-        self.command.data.as_mut_slice().copy_from_slice(&self.tau);
-        if monitor {
-            let stamp = Time::from_nanos(stamp_ns);
-            let (r, e) = (&mut self.reference_msg, &mut self.error_msg);
-            r.stamp = stamp;
-            e.stamp = stamp;
-            r.position.as_mut_slice().copy_from_slice(&self.reference.q);
-            r.velocity
-                .as_mut_slice()
-                .copy_from_slice(&self.reference.qd);
-            for (ei, (ri, qi)) in e
-                .position
-                .as_mut_slice()
-                .iter_mut()
-                .zip(self.reference.q.iter().zip(&self.q))
-            {
-                *ei = ri - qi;
-            }
-            for (ei, (ri, qi)) in e
-                .velocity
-                .as_mut_slice()
-                .iter_mut()
-                .zip(self.reference.qd.iter().zip(&self.qd))
-            {
-                *ei = ri - qi;
-            }
+        if let Status::StepFailed(e) = &p.status
+            && let Some(s) = self.throttle.ready(Instant::now())
+        {
+            log::error!("control step failed, zero torque: {e} ({s} more suppressed)");
         }
-    }
-
-    /// Hand the prepared messages to DDS (RustDDS serializes and sends them).
-    /// Failures are counted by each publisher, by reason.
-    fn send(&mut self, monitor: bool) {
-        self.io.command_pub.publish(self.command);
-        if monitor {
-            self.io.reference_pub.publish(self.reference_msg.clone());
-            self.io.error_pub.publish(self.error_msg.clone());
+        self.last_status = p.status.kind();
+        let stamp_ns = if self.cfg.use_sim_time {
+            p.at
+        } else {
+            wall_ns()
+        };
+        let monitor = p.monitor.map(|r| (r, p.q, p.qd));
+        self.out.prepare(stamp_ns, p.tau, monitor);
+        Iteration {
+            due: Some(Due {
+                stepped: self.last_status.had_fresh_state(),
+                monitor: monitor.is_some(),
+                stamp_ns,
+            }),
+            state_age,
         }
-    }
-
-    fn publish(&mut self, stamp_ns: i64, monitor: bool) {
-        self.prepare(stamp_ns, monitor);
-        self.send(monitor);
     }
 
     fn publish_zero_final(&mut self) {
-        self.tau.fill(0.0);
-        self.prepare(0, false);
-        self.send(false);
+        let tau = self.core.stop();
+        self.out.prepare(0, tau, None);
+        self.out.send(false);
         log::info!("stopped: published a final zero command");
     }
 
@@ -905,20 +941,22 @@ impl ControlLoop {
         let new_drops = dropped - self.window_dropped_start;
         self.window_overruns_start = overruns;
         self.window_dropped_start = dropped;
-        let window_periods = self.periods - self.window_periods_start;
-        let window_saturated = self.saturated_periods - self.window_saturated_start;
-        self.window_periods_start = self.periods;
-        self.window_saturated_start = self.saturated_periods;
+        let counts = *self.core.counts();
+        let (periods, saturated_periods) = (counts.periods(), counts.of(StatusKind::Saturated));
+        let window_periods = periods - self.window_periods_start;
+        let window_saturated = saturated_periods - self.window_saturated_start;
+        self.window_periods_start = periods;
+        self.window_saturated_start = saturated_periods;
         let farc_active = self.cfg.controller != ControllerKind::Pd;
         let st = self.farc.state();
         let snap = DiagSnapshot {
             stamp_ns,
             controller: self.cfg.controller,
             gravity_mode: self.cfg.gravity_mode,
-            last_state: self.last_state,
+            last_status: self.last_status,
             state_age,
             rate_hz: self.cfg.rate_hz,
-            periods: self.periods,
+            periods,
             window: stats.clone(),
             run_period_err: hist.period_err.summary(),
             run_exec: hist.exec.summary(),
@@ -928,11 +966,11 @@ impl ControlLoop {
             overruns,
             new_overruns,
             new_drops,
-            stale_periods: self.stale_periods,
-            step_failures: self.step_failures,
-            write_failures: self.io.failures(),
+            stale_periods: counts.without_state(),
+            step_failures: counts.of(StatusKind::StepFailed),
+            write_failures: self.out.io.failures(),
             snapshots_dropped: self.snapshots_dropped,
-            saturated_periods: self.saturated_periods,
+            saturated_periods,
             window_periods,
             window_saturated,
             farc_delta: st.delta,
@@ -973,10 +1011,10 @@ impl ControlLoop {
         Ok(())
     }
 
-    /// One wall-clock iteration up to the DDS writes: parameter changes, the latest state,
-    /// the law (or zero torque when the state is stale), the outgoing messages, and the
-    /// diagnostics snapshot when due. Returns whether the monitor topics are due. Allocates
-    /// nothing unless a parameter changed.
+    /// One wall-clock iteration up to the DDS writes: parameter changes, then the tick and
+    /// the latest state through the control period (the law, or zero torque when the state
+    /// is stale), the outgoing messages, and the diagnostics snapshot when due. Returns
+    /// whether the monitor topics are due. Allocates nothing unless a parameter changed.
     pub fn wall_compute(
         &mut self,
         tick: &Tick,
@@ -985,45 +1023,31 @@ impl ControlLoop {
         store: &ParameterStore,
     ) -> bool {
         self.apply_changes(changes, store);
-        let period = timer.period();
-        let timeout = Duration::from_secs_f64(self.cfg.state_timeout_s);
-        let state = self.load_state();
-        let age = state
-            .and_then(|(_, r, _)| r)
-            .map(|r| tick.woke.saturating_duration_since(r));
-        let fresh = age.is_some_and(|a| a <= timeout);
-        let dt = period.as_secs_f64() * (1 + tick.skipped) as f64;
-        self.periods += 1;
-        if fresh {
-            let t0 = *self.t0_wall.get_or_insert(tick.deadline);
-            let t = tick.deadline.saturating_duration_since(t0).as_secs_f64();
-            self.step(t, dt);
-            self.last_state = "ok";
-        } else {
-            self.hold_zero(state.is_some());
-        }
-        let monitor = fresh
-            && self
-                .periods
-                .is_multiple_of(u64::from(self.cfg.monitor_every));
-        let now_ns = wall_ns();
-        self.prepare(now_ns, monitor);
+        let wake = Wake::Timer {
+            deadline: ns_since(self.epoch, tick.deadline),
+            woke: ns_since(self.epoch, tick.woke),
+            skipped: tick.skipped,
+        };
+        let it = self.period(wake);
+        let (monitor, stamp_ns) = it
+            .due
+            .map_or((false, wall_ns()), |d| (d.monitor, d.stamp_ns));
         let overruns = timer.overruns;
         let stalls = timer.attributes_stalls().then_some(timer.stalls);
         self.diagnostics(
-            now_ns,
+            stamp_ns,
             &mut timer.stats,
             &timer.hist,
             overruns,
             stalls.as_ref(),
-            age,
+            it.state_age,
         );
         monitor
     }
 
     /// Send what [`ControlLoop::wall_compute`] prepared (the DDS part of an iteration).
     pub fn wall_send(&mut self, monitor: bool) {
-        self.send(monitor);
+        self.out.send(monitor);
     }
 
     /// State-triggered loop (`trigger = state`): a step as soon as a new joint state
@@ -1039,55 +1063,30 @@ impl ControlLoop {
         let period = Duration::from_secs_f64(1.0 / f64::from(self.cfg.rate_hz));
         let mut stats = LoopStats::new(period);
         let mut hist = LoopHistograms::new(period);
-        let mut last_seq = 0u64;
-        let mut last_stamp: Option<i64> = None;
         let mut last_wake: Option<Instant> = None;
-        let mut last_output = Instant::now();
         while !stop.load(Ordering::SeqCst) {
             let _ = wake.recv_timeout(period.min(Duration::from_millis(10)));
             self.apply_changes(&mut changes, store);
             let woke = Instant::now();
-            let timeout = Duration::from_secs_f64(self.cfg.state_timeout_s);
-            let state = self.load_state();
-            let age = state
-                .and_then(|(_, r, _)| r)
-                .map(|r| woke.saturating_duration_since(r));
-            match state {
-                Some((seq, _, stamp)) if seq != last_seq && age.is_some_and(|a| a <= timeout) => {
-                    last_seq = seq;
-                    let t0 = *self.t0_sim.get_or_insert(stamp);
-                    let dt = match last_stamp {
-                        Some(l) if stamp > l => (stamp - l) as f64 * 1e-9,
-                        _ => period.as_secs_f64(),
-                    };
-                    self.step((stamp - t0) as f64 * 1e-9, dt);
-                    last_stamp = Some(stamp);
-                    self.last_state = "ok";
-                    self.periods += 1;
+            let it = self.period(Wake::State {
+                now: ns_since(self.epoch, woke),
+            });
+            if let Some(done) = it.due {
+                if done.stepped {
                     if let Some(prev) = last_wake {
                         stats.add_period(woke - prev);
                         hist.add_period(woke - prev);
                     }
                     last_wake = Some(woke);
-                    let monitor = self
-                        .periods
-                        .is_multiple_of(u64::from(self.cfg.monitor_every));
-                    self.publish(wall_ns(), monitor);
+                }
+                self.out.send(done.monitor);
+                if done.stepped {
                     let exec = woke.elapsed();
                     stats.add_exec(exec);
                     hist.exec.add(exec.as_nanos() as i64);
-                    last_output = Instant::now();
                 }
-                _ if woke.duration_since(last_output) >= period
-                    && age.is_none_or(|a| a > timeout) =>
-                {
-                    self.hold_zero(state.is_some());
-                    self.publish(wall_ns(), false);
-                    last_output = Instant::now();
-                }
-                _ => {}
             }
-            self.diagnostics(wall_ns(), &mut stats, &hist, 0, None, age);
+            self.diagnostics(wall_ns(), &mut stats, &hist, 0, None, it.state_age);
         }
         self.publish_zero_final();
         Ok(())
@@ -1104,12 +1103,9 @@ impl ControlLoop {
         stop: &AtomicBool,
         clock_ns: &AtomicI64,
     ) -> Result<()> {
-        let period_ns = (1e9 / f64::from(self.cfg.rate_hz)).round() as i64;
-        let mut stats = LoopStats::new(Duration::from_nanos(period_ns as u64));
-        let mut hist = LoopHistograms::new(Duration::from_nanos(period_ns as u64));
-        let mut next_deadline: Option<i64> = None;
-        let mut last_seq = 0u64;
-        let mut last_step_ns: Option<i64> = None;
+        let period = Duration::from_nanos((1e9 / f64::from(self.cfg.rate_hz)).round() as u64);
+        let mut stats = LoopStats::new(period);
+        let mut hist = LoopHistograms::new(period);
         while !stop.load(Ordering::SeqCst) {
             match wake.recv_timeout(Duration::from_millis(20)) {
                 Ok(()) | Err(RecvTimeoutError::Timeout) => {}
@@ -1120,50 +1116,18 @@ impl ControlLoop {
             self.apply_changes(&mut changes, store);
             let started = Instant::now();
             let clock = clock_ns.load(Ordering::SeqCst);
-            let state = self.load_state();
-            let timeout_ns = (self.cfg.state_timeout_s * 1e9) as i64;
-            if let Some((seq, _, stamp)) = state
-                && seq != last_seq
-                && next_deadline.is_none_or(|d| stamp >= d)
-            {
-                last_seq = seq;
-                let t0 = *self.t0_sim.get_or_insert(stamp);
-                let dt =
-                    last_step_ns.map_or(period_ns, |l| (stamp - l).max(period_ns)) as f64 * 1e-9;
-                self.step((stamp - t0) as f64 * 1e-9, dt);
-                self.last_state = "ok";
-                self.periods += 1;
-                let monitor = self
-                    .periods
-                    .is_multiple_of(u64::from(self.cfg.monitor_every));
-                self.publish(stamp, monitor);
-                last_step_ns = Some(stamp);
-                next_deadline = Some(stamp + period_ns);
+            let it = self.period(Wake::SimClock {
+                clock: (clock != i64::MIN).then_some(clock),
+            });
+            let Some(done) = it.due else { continue };
+            self.out.send(done.monitor);
+            if done.stepped {
                 let exec = started.elapsed();
                 stats.add_exec(exec);
                 hist.exec.add(exec.as_nanos() as i64);
-                self.diagnostics(stamp, &mut stats, &hist, 0, None, None);
-                continue;
-            }
-            // The clock has passed a deadline without a fresh state: zero torque.
-            if clock != i64::MIN {
-                let deadline = *next_deadline.get_or_insert(clock);
-                let newest = state.map(|(_, _, s)| s);
-                let stale = newest.is_none_or(|s| clock - s > timeout_ns);
-                if clock >= deadline && stale {
-                    self.hold_zero(state.is_some());
-                    self.periods += 1;
-                    let t0 = *self.t0_sim.get_or_insert(deadline);
-                    self.trajectory
-                        .sample((deadline - t0) as f64 * 1e-9, &mut self.reference);
-                    let monitor = self
-                        .periods
-                        .is_multiple_of(u64::from(self.cfg.monitor_every));
-                    self.publish(deadline, monitor);
-                    next_deadline =
-                        Some(deadline + period_ns * (1 + (clock - deadline) / period_ns));
-                    self.diagnostics(clock, &mut stats, &hist, 0, None, None);
-                }
+                self.diagnostics(done.stamp_ns, &mut stats, &hist, 0, None, None);
+            } else {
+                self.diagnostics(clock, &mut stats, &hist, 0, None, None);
             }
         }
         self.publish_zero_final();

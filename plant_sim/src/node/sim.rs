@@ -13,7 +13,7 @@ use msgs::{
     Odometry, Point, PointStamped, Quaternion, Time,
 };
 use plant_sim::{Mode, Plant};
-use ros_node::joints::{Throttle, check_command};
+use ros_node::joints::{RejectionKind, Throttle, check_command};
 use ros_node::params::{Changes, ParameterStore};
 use ros_node::stream::{StreamMonitor, StreamTotals};
 use ros_node::topic::CountedPublisher;
@@ -141,10 +141,10 @@ pub async fn command_task(
                 }
             }
             Err(rej) => {
-                let c = if rej.kind() == "bad_length" {
-                    &counters.bad_length
-                } else {
-                    &counters.non_finite
+                // A command is rejected for its length or a non-finite value only.
+                let c = match rej.kind() {
+                    RejectionKind::BadLength => &counters.bad_length,
+                    _ => &counters.non_finite,
                 };
                 c.fetch_add(1, Ordering::Relaxed);
                 if let Some(s) = throttle.ready(Instant::now()) {
