@@ -6,10 +6,13 @@
 //! - [`model`]: exact kinematics and dynamics of the fixed-base (Eq. 1) and
 //!   free-floating (Eq. 5) models.
 //! - [`plant`]: state, mode switch (ground <-> space) and the RK4 integrator.
+//! - [`stepper`]: the held torque, command timeout, sub-steps and divergence stop, as the
+//!   plant node and the offline runner step the arm.
 
 pub mod model;
 pub mod params;
 pub mod plant;
+pub mod stepper;
 
 pub use model::{ArmModel, BASE_DOF, Workspace};
 pub use params::{
