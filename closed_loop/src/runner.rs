@@ -11,7 +11,8 @@
 //!    controller computes the torque;
 //! 4. the row for `t` is emitted (state at `t`, reference at `t`, torque applied over
 //!    `[t, t + dt)`);
-//! 5. the plant integrates `dt` with that torque held (RK4, `substeps` sub-steps).
+//! 5. the plant integrates `dt` with that torque held (RK4, `substeps` sub-steps), through
+//!    the plant node's stepper (`plant_sim::stepper`; a failed integration ends the run).
 //!
 //! Everything is deterministic: the same scenario and seed give bit-identical rows.
 
@@ -21,6 +22,7 @@ use farc_controller::{
     Trajectory, TrajectoryConfig,
 };
 use nalgebra::DMatrix;
+use plant_sim::stepper::{OnDivergence, Stepper, StepperParams};
 use plant_sim::{ArmParams, Mode, Plant};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -414,6 +416,17 @@ pub fn run_with(
         ),
     };
     plant.reset(&q0, &qd0)?;
+    // The plant node's stepper: the torque held over each period; offline a divergence
+    // ends the run (no command timeout, no runaway limit: the run's own checks below).
+    let mut stepper = Stepper::new(
+        plant,
+        StepperParams {
+            max_substep_s: dt / f64::from(scenario.substeps.max(1)),
+            command_timeout_s: f64::INFINITY,
+            max_joint_velocity: f64::INFINITY,
+            on_divergence: OnDivergence::Report,
+        },
+    );
 
     let mut rng = ChaCha8Rng::seed_from_u64(scenario.noise.map_or(0, |n| n.seed));
     let noise = scenario.noise.map(|n| {
@@ -437,7 +450,7 @@ pub fn run_with(
         ee: [0.0; 2],
         ee_ref: [0.0; 2],
         base: [0.0; 3],
-        mode: plant.mode(),
+        mode: stepper.plant().mode(),
         delta: 0.0,
         s: 0.0,
         adaptive_max: 0.0,
@@ -497,14 +510,14 @@ pub fn run_with(
             }
         }
         let mode = scenario.schedule.mode_at(t);
-        if mode != plant.mode() {
-            plant.set_mode(mode);
+        if mode != stepper.plant().mode() {
+            stepper.plant_mut().set_mode(mode);
         }
         // Measure into the delay line.
         {
             let slot = &mut line[head];
-            slot.0.copy_from_slice(plant.q());
-            slot.1.copy_from_slice(plant.qd());
+            slot.0.copy_from_slice(stepper.plant().q());
+            slot.1.copy_from_slice(stepper.plant().qd());
             if let Some((nq, nqd)) = &noise {
                 slot.0.iter_mut().for_each(|v| *v += nq.sample(&mut rng));
                 slot.1.iter_mut().for_each(|v| *v += nqd.sample(&mut rng));
@@ -559,7 +572,7 @@ pub fn run_with(
         let period = match (&mut controller, &ct) {
             (Some(c), _) => core.period(c, wake, Some(sample)),
             (None, Some(c)) => {
-                plant.true_u_w(&mut u_true, &mut w_true)?;
+                stepper.plant_mut().true_u_w(&mut u_true, &mut w_true)?;
                 let mut law = ComputedTorqueStep {
                     c,
                     u_true: &u_true,
@@ -580,14 +593,14 @@ pub fn run_with(
         row.tau.copy_from_slice(period.tau);
         let reference = core.reference();
         row.t = t;
-        row.q.copy_from_slice(plant.q());
-        row.qd.copy_from_slice(plant.qd());
+        row.q.copy_from_slice(stepper.plant().q());
+        row.qd.copy_from_slice(stepper.plant().qd());
         row.q_ref.copy_from_slice(&reference.q);
         row.qd_ref.copy_from_slice(&reference.qd);
-        row.ee = plant.end_effector_in_base();
+        row.ee = stepper.plant().end_effector_in_base();
         row.ee_ref = farc_controller::trajectory::planar_fk(&link_lengths, &reference.q);
-        row.base = plant.base_pose();
-        row.mode = plant.mode();
+        row.base = stepper.plant().base_pose();
+        row.mode = stepper.plant().mode();
         if let Some(Controller::Farc(law)) = &controller {
             let terms = law.terms();
             row.delta = terms.delta;
@@ -602,7 +615,7 @@ pub fn run_with(
                 summary.delta_nonpositive_at = Some(t);
             }
             if scenario.analyze_approximation {
-                plant.true_u_w(&mut u_true, &mut w_true)?;
+                stepper.plant_mut().true_u_w(&mut u_true, &mut w_true)?;
                 approx.add(&u_true, terms.u_hat.as_slice(), &w_true, &terms.w_hat);
                 let (mut err2, mut true2) = (0.0, 0.0);
                 for i in 0..n {
@@ -627,19 +640,24 @@ pub fn run_with(
         visit(&row);
         summary.periods = k + 1;
         if row.task_error() > MAX_TASK_ERROR_M
-            || plant.qd().iter().any(|v| v.abs() > MAX_RATE_RAD_S)
+            || stepper
+                .plant()
+                .qd()
+                .iter()
+                .any(|v| v.abs() > MAX_RATE_RAD_S)
         {
             summary.diverged = Some(Divergence {
                 t,
                 reason: format!(
                     "task error {:.3} m, rates {:?}",
                     row.task_error(),
-                    plant.qd()
+                    stepper.plant().qd()
                 ),
             });
             break;
         }
-        if let Err(e) = plant.step(&row.tau, dt, scenario.substeps) {
+        stepper.hold(t, &row.tau);
+        if let Err(e) = stepper.step(dt, scenario.substeps) {
             summary.diverged = Some(Divergence {
                 t,
                 reason: format!("plant: {e}"),

@@ -1,5 +1,9 @@
 //! The simulation thread: integrates the arm, applies each command as soon as it arrives,
 //! publishes the state at a fixed rate (or in lockstep).
+//!
+//! The held torque, the command timeout, the sub-steps and the divergence stop are the
+//! library's `plant_sim::stepper::Stepper` (shared with the offline runner); the loops here
+//! map the wall clock (or the lockstep period) to plant time, and publish.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -12,6 +16,7 @@ use msgs::{
     Clock, DiagnosticArray, DiagnosticStatus, Float64MultiArray, Header, JointState, KeyValue,
     Odometry, Point, PointStamped, Quaternion, Time,
 };
+use plant_sim::stepper::{Divergence, OnDivergence, Stepper, StepperParams};
 use plant_sim::{Mode, Plant};
 use ros_node::joints::{RejectionKind, Throttle, check_command};
 use ros_node::params::{Changes, ParameterStore};
@@ -155,22 +160,28 @@ pub async fn command_task(
     }
 }
 
+/// The stepper's parameters from the node's (the node stops the arm on a divergence).
+fn stepper_params(cfg: &Config) -> StepperParams {
+    StepperParams {
+        max_substep_s: cfg.max_substep_s,
+        command_timeout_s: cfg.command_timeout_s,
+        max_joint_velocity: cfg.max_joint_velocity,
+        on_divergence: OnDivergence::StopArm,
+    }
+}
+
 /// The simulation and its bookkeeping.
 pub struct Sim {
     pub cfg: Config,
     pub io: Io,
-    pub plant: Plant,
-    pub tau: Vec<f64>,
+    /// The arm, its held torque, the command timeout and the divergence stop.
+    pub stepper: Stepper,
     pub counters: Arc<Counters>,
     pub hardware_id: String,
     published: u64,
-    timeouts: u64,
-    integration_failures: u64,
     overruns: u64,
-    holding_zero: bool,
     diag_due: Instant,
     mode_switches: u64,
-    divergence_stops: u64,
     error_log: Throttle,
 }
 
@@ -188,22 +199,16 @@ impl Sim {
     pub fn new(cfg: Config, io: Io, counters: Arc<Counters>, hardware_id: String) -> Result<Self> {
         let mut plant = Plant::new(cfg.arm.clone(), cfg.gravity_mode)?;
         plant.reset(&cfg.initial_positions, &cfg.initial_velocities)?;
-        let n = plant.n();
         Ok(Sim {
-            tau: vec![0.0; n],
-            plant,
+            stepper: Stepper::new(plant, stepper_params(&cfg)),
             cfg,
             io,
             counters,
             hardware_id,
             published: 0,
-            timeouts: 0,
-            integration_failures: 0,
             overruns: 0,
-            holding_zero: true,
             diag_due: Instant::now(),
             mode_switches: 0,
-            divergence_stops: 0,
             error_log: Throttle::new(Duration::from_secs(1)),
         })
     }
@@ -221,76 +226,36 @@ impl Sim {
         }
         match Config::build(store, &[]) {
             Ok(cfg) => {
-                if cfg.gravity_mode != self.plant.mode() {
+                if cfg.gravity_mode != self.stepper.plant().mode() {
                     log::info!(
                         "switching the model: {} -> {}",
-                        self.plant.mode(),
+                        self.stepper.plant().mode(),
                         cfg.gravity_mode
                     );
-                    self.plant.set_mode(cfg.gravity_mode);
+                    self.stepper.plant_mut().set_mode(cfg.gravity_mode);
                     self.mode_switches += 1;
                 }
+                self.stepper.set_params(stepper_params(&cfg));
                 self.cfg = cfg;
             }
             Err(e) => log::error!("parameters rejected after acceptance: {e}"),
         }
     }
 
-    /// Integrate from the plant's time to `t` [s] with the held torque.
-    fn integrate_to(&mut self, t: f64) {
-        let h = t - self.plant.t();
-        if h <= 0.0 {
-            return;
-        }
-        let sub = (h / self.cfg.max_substep_s).ceil().max(1.0) as u32;
-        self.step_checked(h, sub);
-    }
-
-    /// One integration with divergence handling: a failed step or a joint rate beyond
-    /// `max_joint_velocity` stops the arm (rates zero, angles wrapped) so the loop can
-    /// recover instead of running away for good.
-    fn step_checked(&mut self, h: f64, sub: u32) {
-        let t = self.plant.t();
-        let failed = match self.plant.step(&self.tau, h, sub) {
-            Ok(()) => None,
-            Err(e) => {
-                self.integration_failures += 1;
-                Some(e.to_string())
-            }
-        };
-        let runaway = self
-            .plant
-            .qd()
-            .iter()
-            .any(|v| v.abs() > self.cfg.max_joint_velocity);
-        if failed.is_some() || runaway {
-            let mut st = self.plant.state().clone();
-            let base = plant_sim::BASE_DOF;
-            for v in st.vs.iter_mut() {
-                *v = 0.0;
-            }
-            for q in st.qs.as_mut_slice()[base..].iter_mut() {
-                *q = (*q + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
-                    - std::f64::consts::PI;
-            }
-            st.t = t + h;
-            if self.plant.set_state(st).is_ok() {
-                self.divergence_stops += 1;
-            }
-            if let Some(s) = self.error_log.ready(Instant::now()) {
-                log::error!(
-                    "the closed loop diverged at t = {t:.4} s ({}): arm stopped ({s} more suppressed)",
-                    failed.unwrap_or_else(|| format!(
-                        "joint rate above {} rad/s",
-                        self.cfg.max_joint_velocity
-                    ))
-                );
-            }
+    /// Log a divergence of the closed loop (the stepper has stopped the arm).
+    fn diverged(&mut self, result: Result<(), Divergence>) {
+        if let Err(e) = result
+            && let Some(s) = self.error_log.ready(Instant::now())
+        {
+            log::error!(
+                "the closed loop diverged at t = {:.4} s ({e}): arm stopped ({s} more suppressed)",
+                self.stepper.plant().t()
+            );
         }
     }
 
     fn stamp(&self) -> Time {
-        Time::from_nanos((self.plant.t() * 1e9).round() as i64)
+        Time::from_nanos((self.stepper.plant().t() * 1e9).round() as i64)
     }
 
     fn publish_state(&mut self) {
@@ -299,9 +264,9 @@ impl Sim {
         let js = JointState {
             header: header.clone(),
             name: self.cfg.joints.clone(),
-            position: self.plant.q().to_vec(),
-            velocity: self.plant.qd().to_vec(),
-            effort: self.tau.clone(),
+            position: self.stepper.plant().q().to_vec(),
+            velocity: self.stepper.plant().qd().to_vec(),
+            effort: self.stepper.tau().to_vec(),
         };
         self.io.state_pub.publish(js);
         if let Some(clock) = &mut self.io.clock_pub {
@@ -311,9 +276,9 @@ impl Sim {
         if !self.published.is_multiple_of(u64::from(self.cfg.aux_every)) {
             return;
         }
-        if self.cfg.publish_odometry && self.plant.mode() == Mode::Space {
-            let [x, y, th] = self.plant.base_pose();
-            let [vx, vy, w] = self.plant.base_twist();
+        if self.cfg.publish_odometry && self.stepper.plant().mode() == Mode::Space {
+            let [x, y, th] = self.stepper.plant().base_pose();
+            let [vx, vy, w] = self.stepper.plant().base_twist();
             let (s, c) = th.sin_cos();
             let mut odom = Odometry {
                 header: Header::new(stamp, "orbit"),
@@ -329,7 +294,7 @@ impl Sim {
             self.io.odometry_pub.publish(odom);
         }
         if self.cfg.publish_end_effector {
-            let [x, y] = self.plant.end_effector_in_base();
+            let [x, y] = self.stepper.plant().end_effector_in_base();
             let ee = PointStamped {
                 header: Header::new(stamp, "arm_base"),
                 point: Point { x, y, z: 0.0 },
@@ -346,12 +311,13 @@ impl Sim {
         self.diag_due = now + Duration::from_secs_f64(self.cfg.diagnostics_period_s);
         let c = &self.counters;
         let dropped = c.bad_length.load(Ordering::Relaxed) + c.non_finite.load(Ordering::Relaxed);
-        let (level, message) = if self.integration_failures > 0 {
+        let counts = *self.stepper.counts();
+        let (level, message) = if counts.integration_failures > 0 {
             (
                 DiagnosticStatus::ERROR,
-                format!("{} integration failures", self.integration_failures),
+                format!("{} integration failures", counts.integration_failures),
             )
-        } else if self.holding_zero {
+        } else if self.stepper.holding_zero() {
             (
                 DiagnosticStatus::WARN,
                 "no recent command: applying zero torque".to_string(),
@@ -359,15 +325,15 @@ impl Sim {
         } else {
             (
                 DiagnosticStatus::OK,
-                format!("simulating ({})", self.plant.mode()),
+                format!("simulating ({})", self.stepper.plant().mode()),
             )
         };
         let mut status =
             DiagnosticStatus::new(level, format!("{}: simulation", self.hardware_id), message);
         status.hardware_id = self.hardware_id.clone();
         status.values = vec![
-            KeyValue::new("gravity_mode", self.plant.mode().as_str()),
-            KeyValue::new("sim_time_s", format!("{:.6}", self.plant.t())),
+            KeyValue::new("gravity_mode", self.stepper.plant().mode().as_str()),
+            KeyValue::new("sim_time_s", format!("{:.6}", self.stepper.plant().t())),
             KeyValue::new("states_published", self.published.to_string()),
             KeyValue::new(
                 "commands_accepted",
@@ -382,11 +348,14 @@ impl Sim {
                 "dropped_non_finite",
                 c.non_finite.load(Ordering::Relaxed).to_string(),
             ),
-            KeyValue::new("command_timeouts", self.timeouts.to_string()),
-            KeyValue::new("applying_zero_torque", self.holding_zero.to_string()),
+            KeyValue::new("command_timeouts", counts.timeouts.to_string()),
+            KeyValue::new(
+                "applying_zero_torque",
+                self.stepper.holding_zero().to_string(),
+            ),
             KeyValue::new(
                 "integration_failures",
-                self.integration_failures.to_string(),
+                counts.integration_failures.to_string(),
             ),
             KeyValue::new("overruns", self.overruns.to_string()),
             KeyValue::new("mode_switches", self.mode_switches.to_string()),
@@ -417,12 +386,6 @@ impl Sim {
         command_gap_threshold_ns(self.cfg.rate_hz)
     }
 
-    fn take(&mut self, cmd: &Command) {
-        let n = self.tau.len();
-        self.tau.copy_from_slice(&cmd.tau[..n]);
-        self.holding_zero = false;
-    }
-
     /// Real time: the simulated time follows the wall clock from the start.
     pub fn run_wall(
         &mut self,
@@ -435,9 +398,8 @@ impl Sim {
         // With `wait_for_first_command` the arm is held (time frozen) until a controller
         // speaks, like brakes released at start-up; otherwise it runs from the start.
         let mut start: Option<Instant> = (!self.cfg.wait_for_first_command)
-            .then(|| Instant::now() - Duration::from_secs_f64(self.plant.t()));
+            .then(|| Instant::now() - Duration::from_secs_f64(self.stepper.plant().t()));
         let mut next_pub = Instant::now();
-        let mut last_cmd = Instant::now();
         while !stop.load(Ordering::SeqCst) {
             let now = Instant::now();
             let wait = next_pub
@@ -446,33 +408,38 @@ impl Sim {
             match commands.recv_timeout(wait) {
                 Ok(cmd) => {
                     let now = Instant::now();
-                    let t0 =
-                        *start.get_or_insert_with(|| now - Duration::from_secs_f64(self.plant.t()));
-                    self.integrate_to((now - t0).as_secs_f64());
-                    self.take(&cmd);
-                    last_cmd = now;
+                    let t0 = *start.get_or_insert_with(|| {
+                        now - Duration::from_secs_f64(self.stepper.plant().t())
+                    });
+                    let n = self.stepper.plant().n();
+                    let moved = self
+                        .stepper
+                        .command((now - t0).as_secs_f64(), &cmd.tau[..n]);
+                    self.diverged(moved);
                 }
                 Err(RecvTimeoutError::Timeout) => {}
                 Err(RecvTimeoutError::Disconnected) => std::thread::sleep(wait),
             }
             self.apply_changes(&mut changes, store);
             let now = Instant::now();
-            if let Some(t0) = start
-                && !self.holding_zero
-                && now.duration_since(last_cmd).as_secs_f64() > self.cfg.command_timeout_s
-            {
-                self.integrate_to((now - t0).as_secs_f64());
-                self.tau.fill(0.0);
-                self.holding_zero = true;
-                self.timeouts += 1;
-                log::warn!(
-                    "no command for {:.3} s: applying zero torque",
-                    self.cfg.command_timeout_s
-                );
+            if let Some(t0) = start {
+                match self.stepper.check_timeout((now - t0).as_secs_f64()) {
+                    Ok(false) => {}
+                    timed_out => {
+                        log::warn!(
+                            "no command for {:.3} s: applying zero torque",
+                            self.cfg.command_timeout_s
+                        );
+                        self.diverged(timed_out.map(|_| ()));
+                    }
+                }
             }
             if now >= next_pub {
                 if let Some(t0) = start {
-                    self.integrate_to((next_pub.max(t0) - t0).as_secs_f64());
+                    let moved = self
+                        .stepper
+                        .advance_to((next_pub.max(t0) - t0).as_secs_f64());
+                    self.diverged(moved);
                 }
                 self.publish_state();
                 next_pub += period;
@@ -505,9 +472,10 @@ impl Sim {
             match commands.recv_timeout(Duration::from_millis(20)) {
                 Ok(cmd) => {
                     self.apply_changes(&mut changes, store);
-                    self.take(&cmd);
-                    let sub = (dt / self.cfg.max_substep_s).ceil().max(1.0) as u32;
-                    self.step_checked(dt, sub);
+                    let (t, n) = (self.stepper.plant().t(), self.stepper.plant().n());
+                    self.stepper.hold(t, &cmd.tau[..n]);
+                    let moved = self.stepper.advance_by(dt);
+                    self.diverged(moved);
                     self.publish_state();
                     waited = Instant::now();
                 }
