@@ -9,6 +9,7 @@ step() { printf '\n=== %s\n' "$*"; }
 
 step "vendor/rustdds is RustDDS 0.15.1 + vendor/patches, every patched site marked"
 vendor/check.sh
+vendor/check-selftest.sh # and it fails, and says why, when vendor/ is altered
 
 step "Python venv: ros-rclpy (Kilted, Fast DDS), message wheels, rosbags, pytest"
 launch_scripts/setup_python.sh
