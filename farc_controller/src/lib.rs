@@ -9,7 +9,7 @@
 //! - [`trajectory`]: reference generators (the Table 2 circle via inverse kinematics, ...).
 //! - [`period`]: one control period (staleness, trajectory time, `dt`, zero-torque fallback,
 //!   monitor cadence) as the node's loops and the offline runner all run it.
-//! - [`Controller`]: either law behind one `step`.
+//! - [`Controller`]: either law, stepped by [`period::ControlCore`] through [`period::Law`].
 
 // Index loops mirror the papers' index notation (r_i, tau_cj, theta_w_ij).
 #![allow(clippy::needless_range_loop)]
@@ -54,28 +54,5 @@ impl Controller {
             Controller::Farc(_) => "farc",
             Controller::Pd(_) => "pd",
         }
-    }
-
-    /// One control period; writes the torque to apply into `tau` [N m]. On error `tau` is
-    /// untouched and the caller decides the safe output.
-    pub fn step(
-        &mut self,
-        q: &[f64],
-        qd: &[f64],
-        reference: &RefSample,
-        dt: f64,
-        tau: &mut [f64],
-    ) -> Result<(), StepError> {
-        match self {
-            Controller::Farc(law) => {
-                let t = law.step(q, qd, reference, dt)?;
-                tau.copy_from_slice(t.tau.as_slice());
-            }
-            Controller::Pd(pd) => {
-                let t = pd.step(q, qd, reference)?;
-                tau.copy_from_slice(&t.tau);
-            }
-        }
-        Ok(())
     }
 }
