@@ -319,13 +319,13 @@ pub struct ApproxStats {
 }
 
 impl ApproxStats {
-    fn add(&mut self, u: &[f64], u_hat: &[f64], w: &DMatrix<f64>, w_hat: &DMatrix<f64>) {
-        let du: f64 = u.iter().zip(u_hat).map(|(a, b)| (a - b).powi(2)).sum();
-        self.u_err_rms += du;
-        self.u_rms += u.iter().map(|a| a * a).sum::<f64>();
-        self.w_err_rms += (w - w_hat).norm_squared();
-        self.w_rms += w.norm_squared();
-        self.w_hat_rms += w_hat.norm_squared();
+    /// One period: the squared errors and truths of its [`RowAnalysis`], and `||W_hat||_F^2`.
+    fn add(&mut self, a: &RowAnalysis, w_hat2: f64) {
+        self.u_err_rms += a.u_err2;
+        self.u_rms += a.u_true2;
+        self.w_err_rms += a.w_err2;
+        self.w_rms += a.w_true2;
+        self.w_hat_rms += w_hat2;
         self.samples += 1;
     }
 
@@ -622,7 +622,6 @@ pub fn run_with(
             }
             if scenario.analyze_approximation {
                 stepper.plant_mut().true_u_w(&mut u_true, &mut w_true)?;
-                approx.add(&u_true, terms.u_hat.as_slice(), &w_true, &terms.w_hat);
                 let (mut err2, mut true2) = (0.0, 0.0);
                 for i in 0..n {
                     let (mut qdd, mut qdd_hat) = (u_true[i], terms.u_hat[i]);
@@ -633,15 +632,17 @@ pub fn run_with(
                     err2 += (qdd_hat - qdd).powi(2);
                     true2 += qdd * qdd;
                 }
-                row.analysis = Some(RowAnalysis {
+                let analysis = RowAnalysis {
                     qdd_err2: err2,
                     qdd_true2: true2,
                     stiffness: law.effective_stiffness(),
-                    u_err2: (0..n).map(|i| (terms.u_hat[i] - u_true[i]).powi(2)).sum(),
+                    u_err2: (0..n).map(|i| (u_true[i] - terms.u_hat[i]).powi(2)).sum(),
                     u_true2: u_true.iter().map(|u| u * u).sum(),
-                    w_err2: (&terms.w_hat - &w_true).norm_squared(),
+                    w_err2: (&w_true - &terms.w_hat).norm_squared(),
                     w_true2: w_true.norm_squared(),
-                });
+                };
+                approx.add(&analysis, terms.w_hat.norm_squared());
+                row.analysis = Some(analysis);
             }
         }
         for (p, v) in summary.tau_peak.iter_mut().zip(&row.tau) {
