@@ -85,10 +85,16 @@ pub struct Noise {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Disturbance {
-    /// A gap in the state stream over `[from, from + duration)` [s]: the controller keeps
-    /// stepping on the measurement taken at `from` (as a node does with the last sample in
-    /// its input box), while the plant moves on.
+    /// A gap in the state stream over `[from, from + duration)` [s]: no new state; the
+    /// controller's latest sample is the measurement taken at `from` (as a node's input box
+    /// holds its last sample), while the plant moves on.
     Hold { from: f64, duration: f64 },
+    /// The whole control loop stalls over `[from, from + duration)` [s] (the thread is not
+    /// scheduled, or the virtual machine is paused): no period runs, the plant moves on
+    /// under the last torque, and the first period after it still has only the sample from
+    /// before the stall (the plant's next state is not in yet); the timer reports the
+    /// periods it skipped.
+    Stall { from: f64, duration: f64 },
     /// A burst of wildly wrong but finite states over `[from, from + duration)`: the
     /// controller sees `q` uniform in `[-q_amp, q_amp]` [rad] and `qd` uniform in
     /// `[-qd_amp, qd_amp]` [rad/s], independently every period (seeded, deterministic).
@@ -482,7 +488,10 @@ pub fn run_with(
     // Disturbances: their own random stream, so the noise sequence does not change.
     let mut garbage_rng =
         ChaCha8Rng::seed_from_u64(scenario.noise.map_or(0, |n| n.seed) ^ 0x9e37_79b9_7f4a_7c15);
-    let mut held: Option<(Vec<f64>, Vec<f64>)> = None;
+    let mut held: Option<(Vec<f64>, Vec<f64>, u64, f64)> = None;
+    // Stall: periods skipped so far, and the sample delivered last before it.
+    let mut stalled_periods = 0u64;
+    let mut last_delivered: (Vec<f64>, Vec<f64>, u64, f64) = (q0.clone(), qd0.clone(), 0, 0.0);
     let mut garbage = (vec![0.0; n], vec![0.0; n]);
     // The control period, on the runner's clock `t = k dt` [s] (a restart moves its
     // trajectory origin).
@@ -555,25 +564,62 @@ pub fn run_with(
                 _ => {}
             }
         }
+        let (mut seq, mut received) = (k as u64 + 1, t);
         if holding {
-            let h = held.get_or_insert_with(|| (q_meas.clone(), qd_meas.clone()));
-            q_meas = &h.0;
-            qd_meas = &h.1;
+            let h = held.get_or_insert_with(|| (q_meas.clone(), qd_meas.clone(), seq, t));
+            (q_meas, qd_meas, seq, received) = (&h.0, &h.1, h.2, h.3);
         } else {
             held = None;
         }
-
+        let stalled = scenario.disturbances.iter().any(|d| {
+            matches!(*d, Disturbance::Stall { from, duration } if Disturbance::active(from, duration, t))
+        });
+        if stalled {
+            // No period: the plant moves on under the torque it holds.
+            stalled_periods += 1;
+            row.t = t;
+            row.q.copy_from_slice(stepper.plant().q());
+            row.qd.copy_from_slice(stepper.plant().qd());
+            row.ee = stepper.plant().end_effector_in_base();
+            row.base = stepper.plant().base_pose();
+            row.mode = stepper.plant().mode();
+            row.analysis = None;
+            visit(&row);
+            summary.periods = k + 1;
+            if let Err(e) = stepper.step(dt, scenario.substeps) {
+                summary.diverged = Some(Divergence {
+                    t,
+                    reason: format!("plant: {e}"),
+                });
+                break;
+            }
+            continue;
+        }
+        let skipped = std::mem::take(&mut stalled_periods);
+        if skipped == 0 {
+            last_delivered.0.copy_from_slice(q_meas);
+            last_delivered.1.copy_from_slice(qd_meas);
+            (last_delivered.2, last_delivered.3) = (seq, received);
+        } else {
+            // The first period after a stall: the state from before it.
+            (q_meas, qd_meas, seq, received) = (
+                &last_delivered.0,
+                &last_delivered.1,
+                last_delivered.2,
+                last_delivered.3,
+            );
+        }
         let sample = Sample {
-            seq: k as u64 + 1,
-            stamp: t,
-            received: t,
+            seq,
+            stamp: received,
+            received,
             q: q_meas,
             qd: qd_meas,
         };
         let wake = Wake::Timer {
             deadline: t,
             woke: t,
-            skipped: 0,
+            skipped,
         };
         let period = match (&mut controller, &ct) {
             (Some(c), _) => core.period(c, wake, Some(sample)),

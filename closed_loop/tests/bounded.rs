@@ -186,10 +186,15 @@ fn recovery(schedule: Schedule, seed: u64, what: DisturbanceCase) {
     let label = format!("{}, {} seed {seed}", what.name(), schedule.name());
     let after = (from + 2.0, from + 6.0);
     let (s, w) = run_windows(&sc, Named::Farc, &[after, (from, from + 2.0)]);
-    let (s0, w0) = run_windows(&undisturbed, Named::Farc, &[after]);
+    let (s0, w0) = run_windows(&undisturbed, Named::Farc, &[after, (from, from + 2.0)]);
     assert!(s.diverged.is_none() && s0.diverged.is_none(), "{label}");
-    // The disturbance did hit: the torque reached its limit right after it.
-    assert!(w[1].saturated > 0, "{label}: the disturbance had no effect");
+    // The disturbance did hit: the torque reached its limit right after it, or (a gap,
+    // which the control period holds rather than re-stepping against a moving reference:
+    // docs/paper-notes.md L11) the tracking error rose.
+    assert!(
+        w[1].saturated > 0 || w[1].task_rms() > 1.05 * w0[1].task_rms(),
+        "{label}: the disturbance had no effect"
+    );
     assert_eq!(
         w[0].saturated, 0,
         "{label}: torque still at its limit after 2 s"

@@ -13,13 +13,24 @@
 //!
 //! | | timer | state | simulated clock |
 //! |---|---|---|---|
-//! | a period is due | at every tick | when a new, fresh state arrives; else, while the state is not fresh, once a period (zero torque) | when a new state's stamp reaches the next deadline; else when the clock passes a deadline and the state is not fresh (zero torque) |
+//! | a period is due | at every tick (a step on a new, fresh state; the last step's torque again on a fresh state already stepped: *held*) | when a new, fresh state arrives; else, while the state is not fresh, once a period (zero torque) | when a new state's stamp reaches the next deadline; else when the clock passes a deadline and the state is not fresh (zero torque) |
 //! | fresh state | received at most `state_timeout` before the tick woke | received at most `state_timeout` before the wake | its stamp at most `state_timeout` behind the clock (only the zero-torque branch asks) |
-//! | `t` (trajectory time) | tick deadline − `t0` | state stamp − `t0` | state stamp (or the deadline passed) − `t0` |
-//! | `t0` | deadline of the first tick with a fresh state | stamp of the first state stepped | stamp of the first state stepped, or the first deadline passed without one |
-//! | `dt` | period × (1 + periods the timer skipped) | stamp − previous stamp (one period if it does not advance) | max(stamp − previous stamp, one period) |
+//! | `t` (trajectory time) | state receipt − `t0` | state stamp − `t0` | state stamp (or the deadline passed) − `t0` |
+//! | `t0` | receipt of the first state stepped | stamp of the first state stepped | stamp of the first state stepped, or the first deadline passed without one |
+//! | `dt` | period × (ticks since the last step, with the periods the timer skipped; 1 + skipped after zero torque) | stamp − previous stamp (one period if it does not advance) | max(stamp − previous stamp, one period) |
 //! | counted in [`Counts::periods`] | every tick | steps only | steps and zero-torque deadlines |
 //! | monitor sample | every `monitor_every`-th counted period with a fresh state | every `monitor_every`-th step | every `monitor_every`-th counted period (also while zero torque: the reference on sim time) |
+//!
+//! Why the timer trigger steps only on a new state and takes `t` from its receipt: the
+//! tracking error is `q(t_s) - q_d(t_s)`, measurement and reference at the measurement's
+//! time `t_s`, which the receipt gives up to the transport latency (the header stamp is
+//! not used: publishers that leave it zero exist, and its clock need not be the loop's). Stepping again on a state already used, at the tick's time, would compare
+//! an old `q` with a newer `q_d`: a phantom error `q̇_d × age` that grows through any gap
+//! in the state stream (a scheduling stall, a DDS hiccup), and at FARC's stiffness
+//! (βΛ = 25 000 N m/rad) a 5 ms gap at 0.5 rad/s is a 60 N m kick, a 25 ms one saturates
+//! the joints (measured in the live loop, docs/paper-notes.md L11). A held tick repeats the
+//! torque of the last step and does not integrate the adaptation; the next step's `dt`
+//! covers the held ticks.
 //!
 //! Zero torque is the fallback wherever the law's torque is not sent: no state yet, a
 //! stale state, a failed step or a non-finite torque (each its own [`Status`], counted
@@ -225,6 +236,7 @@ impl StatusKind {
 pub struct Counts {
     periods: u64,
     by_status: [u64; StatusKind::ALL.len()],
+    held: u64,
 }
 
 impl Counts {
@@ -242,6 +254,11 @@ impl Counts {
     /// Periods of zero torque for want of a fresh state (no state yet, or stale).
     pub fn without_state(&self) -> u64 {
         self.of(StatusKind::NoStateYet) + self.of(StatusKind::Stale)
+    }
+    /// Timer periods that repeated the last step's torque: the state was fresh but already
+    /// stepped (counted also under the status of that step).
+    pub fn held(&self) -> u64 {
+        self.held
     }
 }
 
@@ -344,7 +361,7 @@ impl Law for Controller {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Period<'a, T> {
     /// The time this period stands for (the stamp of what is published on simulated
-    /// time): the tick's deadline; the state's stamp (a step) or the wake (zero torque);
+    /// time): the tick's deadline (timer); the state's stamp (a step) or the wake (zero torque);
     /// the state's stamp or the deadline passed.
     pub at: T,
     pub status: Status,
@@ -352,6 +369,8 @@ pub struct Period<'a, T> {
     pub tau: &'a [f64],
     /// The step the law was given [s]; 0 where it did not run.
     pub dt: f64,
+    /// Whether the law stepped in this period (false: zero torque, or a held tick).
+    pub stepped: bool,
     /// The latest state [rad], [rad/s] (zeros before the first).
     pub q: &'a [f64],
     pub qd: &'a [f64],
@@ -381,6 +400,11 @@ pub struct ControlCore<T: LoopTime> {
     next_deadline: Option<T>,
     /// State trigger: when the last command went out.
     last_output: Option<T>,
+    /// Timer: the status of the newest step while its torque is still out (`None` before
+    /// the first step, after zero torque and after a restart).
+    last_step: Option<Status>,
+    /// Timer: periods since the newest step (held ticks and the periods they skipped).
+    held_periods: u64,
     counts: Counts,
 }
 
@@ -408,6 +432,8 @@ impl<T: LoopTime> ControlCore<T> {
             last_stamp: None,
             next_deadline: None,
             last_output: None,
+            last_step: None,
+            held_periods: 0,
             counts: Counts::default(),
         })
     }
@@ -456,6 +482,8 @@ impl<T: LoopTime> ControlCore<T> {
         self.last_stamp = None;
         self.next_deadline = None;
         self.last_output = None;
+        self.last_step = None;
+        self.held_periods = 0;
     }
 
     /// The final command when the loop stops: zero torque.
@@ -496,21 +524,35 @@ impl<T: LoopTime> ControlCore<T> {
         let timeout = self.params.state_timeout_s;
         let fresh_at = |now: T| state.is_some_and(|s| now.seconds_since(s.received) <= timeout);
         let had_state = state.is_some();
-        // (time of the period, status, dt, whether a monitor sample may be due)
-        let (at, status, dt, monitored) = match wake {
+        // (time of the period, status, dt, whether a monitor sample may be due, stepped)
+        let (at, status, dt, monitored, stepped) = match wake {
             Wake::Timer {
                 deadline,
                 woke,
                 skipped,
             } => {
                 self.counts.periods += 1;
-                if fresh_at(woke) {
-                    let t0 = *self.t0.get_or_insert(deadline);
-                    let dt = self.period_s * (1 + skipped) as f64;
-                    let status = self.step(law, deadline.seconds_since(t0), dt);
-                    (deadline, status, dt, true)
-                } else {
-                    (deadline, self.zero(had_state), 0.0, false)
+                match (state, &self.last_step) {
+                    (Some(s), Some(last)) if fresh_at(woke) && s.seq == self.last_seq => {
+                        let status = last.clone();
+                        self.counts.held += 1;
+                        self.held_periods += 1 + skipped;
+                        (deadline, status, 0.0, true, false)
+                    }
+                    (Some(s), _) if fresh_at(woke) => {
+                        self.last_seq = s.seq;
+                        let t0 = *self.t0.get_or_insert(s.received);
+                        let dt = self.period_s * (1 + skipped + self.held_periods) as f64;
+                        let status = self.step(law, s.received.seconds_since(t0), dt);
+                        self.last_step = Some(status.clone());
+                        self.held_periods = 0;
+                        (deadline, status, dt, true, true)
+                    }
+                    _ => {
+                        self.last_step = None;
+                        self.held_periods = 0;
+                        (deadline, self.zero(had_state), 0.0, false, false)
+                    }
                 }
             }
             Wake::State { now } => {
@@ -527,7 +569,7 @@ impl<T: LoopTime> ControlCore<T> {
                         self.last_stamp = Some(s.stamp);
                         self.last_output = Some(now);
                         self.counts.periods += 1;
-                        (s.stamp, status, dt, true)
+                        (s.stamp, status, dt, true, true)
                     }
                     _ if !fresh
                         && self
@@ -535,7 +577,7 @@ impl<T: LoopTime> ControlCore<T> {
                             .is_none_or(|l| now.seconds_since(l) >= self.period_s) =>
                     {
                         self.last_output = Some(now);
-                        (now, self.zero(had_state), 0.0, false)
+                        (now, self.zero(had_state), 0.0, false, false)
                     }
                     _ => return None,
                 }
@@ -554,7 +596,7 @@ impl<T: LoopTime> ControlCore<T> {
                     self.last_stamp = Some(s.stamp);
                     self.next_deadline = Some(s.stamp.plus(self.period));
                     self.counts.periods += 1;
-                    (s.stamp, status, dt, true)
+                    (s.stamp, status, dt, true, true)
                 }
                 _ => {
                     // The clock passes a deadline without a fresh state: zero torque, and
@@ -571,7 +613,7 @@ impl<T: LoopTime> ControlCore<T> {
                     self.trajectory
                         .sample(deadline.seconds_since(t0), &mut self.reference);
                     self.next_deadline = Some(deadline.next_after(self.period, clock));
-                    (deadline, status, 0.0, true)
+                    (deadline, status, 0.0, true, false)
                 }
             },
         };
@@ -586,6 +628,7 @@ impl<T: LoopTime> ControlCore<T> {
             status,
             tau: &self.tau,
             dt,
+            stepped,
             q: &self.q,
             qd: &self.qd,
             monitor: monitor.then_some(&self.reference),
@@ -770,7 +813,12 @@ mod tests {
         let (status, tau, ..) = due(&mut c, &mut law, tick(50 * MS + 1), s);
         assert_eq!(status, Status::Stale);
         assert_eq!(tau, [0.0, 0.0]);
-        assert_eq!(law.steps.len(), 2, "the law does not run on a stale state");
+        assert_eq!(
+            law.steps.len(),
+            1,
+            "stepped once; held while fresh; not run when stale"
+        );
+        assert_eq!(c.counts().held(), 1);
         assert_eq!(c.counts().without_state(), 1);
         assert_eq!(c.counts().periods(), 3);
     }
@@ -793,14 +841,90 @@ mod tests {
     }
 
     #[test]
-    fn t0_is_the_deadline_of_the_first_tick_with_a_fresh_state() {
+    fn t0_is_the_receipt_of_the_first_state_stepped_and_t_follows_receipts_not_stamps() {
         let (mut c, mut law) = (core(Trigger::Timer), Probe::new());
         due(&mut c, &mut law, tick(MS), None);
         due(&mut c, &mut law, tick(2 * MS), sample(1, 777, 2 * MS - 10));
-        assert_eq!(c.t0(), Some(2 * MS));
-        due(&mut c, &mut law, tick(7 * MS), sample(2, 999, 7 * MS));
+        assert_eq!(c.t0(), Some(2 * MS - 10));
+        due(&mut c, &mut law, tick(7 * MS), sample(2, 999, 6 * MS - 10));
         assert_eq!(law.steps[0].1, q_ref_at(0.0));
-        assert_eq!(law.steps[1].1, q_ref_at(0.005));
+        assert_eq!(
+            law.steps[1].1,
+            q_ref_at(0.004),
+            "the reference at the state's receipt"
+        );
+    }
+
+    #[test]
+    fn a_fresh_state_already_stepped_holds_the_last_torque_without_stepping_the_law() {
+        let (mut c, mut law) = (core(Trigger::Timer), Probe::new());
+        due(&mut c, &mut law, tick(0), sample(1, 0, 0));
+        law.tau = [7.0, 8.0];
+        law.saturated = true;
+        for k in 1..=4 {
+            let (status, tau, dt, _, at) = due(&mut c, &mut law, tick(k * MS), sample(1, 0, 0));
+            assert_eq!(
+                (status, tau, dt, at),
+                (Status::Ok, vec![3.0, -4.0], 0.0, k * MS)
+            );
+        }
+        assert_eq!(
+            law.steps.len(),
+            1,
+            "the adaptation does not integrate a held tick"
+        );
+        assert_eq!(c.counts().held(), 4);
+        let p = c.period(&mut law, tick(5 * MS), sample(1, 0, 0)).unwrap();
+        assert!(!p.stepped);
+        // The next new state steps, over the held ticks.
+        let (status, tau, dt, ..) = due(&mut c, &mut law, tick(6 * MS), sample(2, 0, 6 * MS));
+        assert_eq!((status, tau), (Status::Saturated, vec![7.0, 8.0]));
+        assert_eq!(dt, 6e-3, "dt covers the five held ticks and this one");
+        assert_eq!(
+            c.counts().of(StatusKind::Ok),
+            6,
+            "held ticks count under the held step's status"
+        );
+    }
+
+    #[test]
+    fn a_gap_in_the_state_stream_adds_no_phantom_error_to_the_next_step() {
+        // The state of t = 0 is the last before a 25 ms gap (the loop stalled, or the DDS
+        // path did): held, never re-stepped against a later reference; the next state is
+        // compared with the reference at its own time.
+        let (mut c, mut law) = (core(Trigger::Timer), Probe::new());
+        due(&mut c, &mut law, tick(0), sample(1, 0, 0));
+        let resumed = Wake::Timer {
+            deadline: 25 * MS,
+            woke: 25 * MS + 100_000,
+            skipped: 24,
+        };
+        let (status, _, dt, ..) = due(&mut c, &mut law, resumed, sample(1, 0, 0));
+        assert_eq!((status, dt), (Status::Ok, 0.0));
+        assert_eq!(law.steps.len(), 1);
+        due(
+            &mut c,
+            &mut law,
+            tick(26 * MS),
+            sample(2, 0, 25 * MS + 500_000),
+        );
+        assert_eq!(law.steps[1].1, q_ref_at(0.0255));
+        assert!(
+            (law.steps[1].0 - 26e-3).abs() < 1e-15,
+            "dt over the gap: {}",
+            law.steps[1].0
+        );
+    }
+
+    #[test]
+    fn a_failed_step_is_not_retried_on_the_same_state_and_its_zero_torque_is_held() {
+        let (mut c, mut law) = (core(Trigger::Timer), Probe::new());
+        law.fail = Some(StepError::BadStep(0.0));
+        let (status, tau, ..) = due(&mut c, &mut law, tick(0), sample(1, 0, 0));
+        assert!(matches!(status, Status::StepFailed(_)));
+        let (again, tau_again, ..) = due(&mut c, &mut law, tick(MS), sample(1, 0, 0));
+        assert_eq!((again, tau_again), (status, tau));
+        assert_eq!(law.steps.len(), 1);
     }
 
     #[test]
@@ -912,7 +1036,7 @@ mod tests {
             ..*c.params()
         })
         .unwrap();
-        let p = c.period(&mut law, tick(MS), sample(1, 0, MS)).unwrap();
+        let p = c.period(&mut law, tick(MS), sample(2, 0, MS)).unwrap();
         assert_eq!(
             p.monitor.unwrap().q,
             q_ref_at(0.001),

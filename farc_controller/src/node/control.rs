@@ -264,6 +264,7 @@ pub struct DiagSnapshot {
     new_overruns: u64,
     new_drops: u64,
     stale_periods: u64,
+    held_periods: u64,
     step_failures: u64,
     /// Failed writes of the command, reference and tracking-error publishers.
     write_failures: [WriteFailures; 3],
@@ -643,6 +644,7 @@ pub fn diagnostics_message(
         KeyValue::new("run_wake_latency_p999_us", ins_us(snap.run_wake.p999_ns)),
         KeyValue::new("run_wake_latency_max_us", ins_us(snap.run_wake.max_ns)),
         KeyValue::new("stale_periods", snap.stale_periods.to_string()),
+        KeyValue::new("held_periods", snap.held_periods.to_string()),
     ];
     status.values.extend(stall_keys(snap.run_stalls.as_ref()));
     status.values.extend([
@@ -881,10 +883,13 @@ impl ControlLoop {
             };
         };
         if p.status.is_law_torque() && farc_active {
-            // The model's prediction with the torque actually sent.
-            let t = self.farc.terms();
-            self.prediction
-                .update(p.qd, t.u_hat.as_slice(), &t.w_hat, p.tau, p.dt);
+            // The model's prediction with the torque actually sent (a held tick has no new
+            // state: the next step's dt covers it).
+            if p.stepped {
+                let t = self.farc.terms();
+                self.prediction
+                    .update(p.qd, t.u_hat.as_slice(), &t.w_hat, p.tau, p.dt);
+            }
         } else {
             // The arm gets zero torque or the PD's: the prediction restarts with the law.
             self.prediction.reset();
@@ -967,6 +972,7 @@ impl ControlLoop {
             new_overruns,
             new_drops,
             stale_periods: counts.without_state(),
+            held_periods: counts.held(),
             step_failures: counts.of(StatusKind::StepFailed),
             write_failures: self.out.io.failures(),
             snapshots_dropped: self.snapshots_dropped,
