@@ -894,8 +894,8 @@ fn recovery_section(p: &mut Plan) {
     p.line(
         "## 8. Recovery from what the live loop meets\n\n\
          Injected at t_d = 21.3 s (a moving start: at 0 s, from q = [0, 1] rad, q̇ = [2, −2] rad/s), \
-         study noise (seed 1), |τ| ≤ 200 N·m. After = [t_d + 2, t_d + 6] s. Gap: the controller keeps \
-         the measurement of t_d for 50 ms; garbage: 20 ms of q uniform in ±π rad, q̇ in ±20 rad/s; \
+         study noise (seed 1), |τ| ≤ 200 N·m. After = [t_d + 2, t_d + 6] s. Gap: no new state for 50 ms \
+         from t_d (the controller holds the torque of its last step: paper-notes L11); garbage: 20 ms of q uniform in ±π rad, q̇ in ±20 rad/s; \
          restart: a fresh controller whose trajectory starts again (as a restarted node). Tested: \
          `closed_loop/tests/bounded.rs`.\n\n\
          | controller | model | disturbance | at limit in [t_d, t_d + 2] (%) | at limit after (%) | \

@@ -117,7 +117,7 @@ pub fn declarations() -> Vec<ParamDecl> {
         ParamDecl::new(
             "trigger",
             s("timer"),
-            "What starts a control step in real time: timer (fixed rate on absolute deadlines, as ros2_control) or state (as soon as a joint state arrives: lower latency, rate set by the state publisher).",
+            "What starts a control step in real time: timer (fixed rate on absolute deadlines, as ros2_control; a tick steps the law on a new joint state and repeats the last torque when none came since the last step) or state (as soon as a joint state arrives: lower latency, rate set by the state publisher).",
         )
         .constraints("one of: timer, state")
         .read_only(),
