@@ -173,8 +173,15 @@ def check_loop_untouched(peer, err, before: dict, baseline: tuple[float, float],
         assert not bad, f"{node.kind} logged:\n" + "\n".join(bad[:10])
     base = rms_error(err, *baseline)
     during = rms_error(err, *window)
-    # Unchanged within run-to-run noise of the same loop: at most 1.5x, or 0.2 mrad more.
-    assert during <= max(1.5 * base, base + 2e-4), f"tracking RMS {during:.2e} rad with the reader, {base:.2e} without"
+    # What would show a reader holding the loop back is exact and checked above: lost states
+    # or commands, failed writes, warnings. The tracking error is the loop's own measure of
+    # its timing: on an idle machine it is unchanged within run-to-run noise (1.0-1.2x). With
+    # both cores busy (two busy loops beside the suite, 2026-12-20) a reader process reading
+    # the 1 kHz streams takes CPU from the nodes, whose every multi-millisecond stall leaves
+    # the arm open loop (docs/paper-notes.md L11): measured up to 2.4x. A loop that a reader
+    # stalls (the stuck-subscriber bug) stops tracking altogether: 16x was measured while the
+    # held-state rule was missing. Bound: 3x, or 0.2 mrad more.
+    assert during <= max(3.0 * base, base + 2e-4), f"tracking RMS {during:.2e} rad with the reader, {base:.2e} without"
 
 
 @pytest.mark.parametrize(
