@@ -19,6 +19,21 @@ How each is measured, in the same run:
   gap at the receiver: the two counters together cover every sample the loop produced;
 * tracking unchanged: the RMS of ``/farc_controller/tracking_error`` over the reader's
   window against the same length just before it started.
+
+The loop runs ``controller: farc-learning``, not the default ``farc``. The tracking check
+measures the loop's timing; with the default law it also measured something else. The
+control thread of either node is not scheduled for 5-12 ms several times a second on this
+2-core virtual machine, with or without a reader, idle or loaded (traced 2026-12-20: the
+nodes used 0.2 cores each, and a dead reader changed that by < 0.1). After some of these
+stalls the default law (Table 2's gains, ``beta Lambda`` = 25 000 N m/rad, ``W_hat``
+unconstrained) chatters at its torque limit for tens to hundreds of milliseconds, and
+its ``W_hat`` can wind up and change sign (docs/paper-notes.md L11). In one CI run that
+came out as 19x the baseline RMS with a dead reader that cost the nodes nothing. The
+learning variant (``W_hat`` kept positive definite, gains 11x lower, L6-L8) rode through
+the offline stalls of ``closed_loop/tests/stalls.rs`` without a period at the limit (30 s,
+8 seeds each: the circle on the ground and through the switch, the figure-eight, the 3-link
+arm on the ground and in orbit), so here the tracking check measures only what a reader does to the loop: a reader
+that stalls the loop still stops its tracking (16x was measured).
 """
 
 from __future__ import annotations
@@ -141,7 +156,8 @@ def start_loop(launch, peer):
     from sensor_msgs.msg import JointState
 
     plant = launch.plant(params_files=[PARAMS / "plant_sim.yaml"])
-    ctrl = launch.controller(params_files=[PARAMS / "farc_controller.yaml"])
+    # The learning variant: the module docstring says why.
+    ctrl = launch.controller({"controller": "farc-learning"}, params_files=[PARAMS / "farc_controller.yaml"])
     # The test's own readers must not be reliable readers of the loop's topics.
     err = peer.record(JointState, nodes.TRACKING_ERROR, qos_profile_sensor_data)
     peer.watch_diagnostics()
