@@ -89,7 +89,9 @@ impl CompositeParams {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SpdBounds {
-    /// Smallest eigenvalue, > 0: `1 / w_min` bounds the inertia the law may assume.
+    /// Smallest eigenvalue, >= 0: `1 / w_min` bounds the inertia the law may assume. 0
+    /// keeps `W_hat` positive semidefinite only (it may be singular; `epsilon` of Eq. 26
+    /// keeps the law defined, and `W_hat` still never has the wrong sign).
     pub w_min: f64,
     /// Largest eigenvalue, > `w_min`.
     pub w_max: f64,
@@ -100,10 +102,10 @@ pub const SPD_MAX_JOINTS: usize = 3;
 
 impl SpdBounds {
     pub fn validate(&self, n: usize) -> Result<(), ConfigError> {
-        if !(self.w_min.is_finite() && self.w_min > 0.0) {
+        if !(self.w_min.is_finite() && self.w_min >= 0.0) {
             return Err(ConfigError::invalid(
                 "w_spd.w_min",
-                format!("must be finite and > 0, got {}", self.w_min),
+                format!("must be finite and >= 0, got {}", self.w_min),
             ));
         }
         if self.w_max.is_nan() || self.w_max <= self.w_min {
@@ -434,6 +436,29 @@ mod tests {
             w_max: 1.0,
         };
         assert_eq!(bad.validate(2).unwrap_err().name, "w_spd.w_max");
+    }
+
+    #[test]
+    fn semidefinite_bounds_accept_zero_refuse_negative_and_clip_a_wrong_sign_to_zero() {
+        let psd = SpdBounds {
+            w_min: 0.0,
+            w_max: 10.0,
+        };
+        assert!(psd.validate(2).is_ok());
+        let negative = SpdBounds {
+            w_min: -0.1,
+            w_max: 10.0,
+        };
+        assert_eq!(negative.validate(2).unwrap_err().name, "w_spd.w_min");
+        // W_k = diag(0.1, -0.05): the wrong-signed direction is clipped to 0, the other kept.
+        let mut theta_w = DMatrix::from_column_slice(4, 1, &[0.1, 0.0, 0.0, -0.05]);
+        assert_eq!(psd.project(&mut theta_w, 2), 1);
+        assert!((theta_w[0] - 0.1).abs() < 1e-15, "{theta_w}");
+        assert!(
+            theta_w[1].abs() < 1e-15 && theta_w[2].abs() < 1e-15,
+            "{theta_w}"
+        );
+        assert!(theta_w[3].abs() < 1e-15, "{theta_w}");
     }
 
     /// A scalar plant qdd = u + w tau with constant u, w and one rule (xi = 1): the
