@@ -5,8 +5,13 @@
 //! the 200 N m limit, without stalls (`calm`) and with the stalls of each seed.
 //!
 //! `cargo run --release -p closed_loop --example stall_variants -- [--dur T]
-//!  [--max-stall S] [--seeds N] [--delay PERIODS] [--cases ground3,...]
-//!  [--variants default,psd,freeze,psd-freeze,learning]`
+//!  [--max-stall S] [--seeds N] [--delay PERIODS] [--late] [--unstamped]
+//!  [--cases ground3,...] [--variants default,psd,freeze,psd-freeze,learning]`
+//!
+//! `--late`: bursts of late delivery instead of stalls (`Disturbance::Late`: for 5-50 ms
+//! every state arrives 2 ms to `--max-stall` late, at the stalls' random times);
+//! `--unstamped`: the states' stamps are their receipts, so the controller cannot tell a
+//! late state (the receipt-time rule).
 //!
 //! Cases: `ground` / `orbit` / `switch` (the paper's circle), `fig8` (figure-eight on the
 //! ground), `ground3` / `orbit3` (the 3-link arm). Variants: `default` (`farc`), `psd` (the
@@ -47,23 +52,46 @@ impl Variant {
     }
 }
 
-/// The stalls of `closed_loop/tests/stalls.rs` (same seeds, same draws for `max` = 30 ms).
-fn random_stalls(seed: u64, end: f64, max: f64) -> Vec<Disturbance> {
+/// The stalls of `closed_loop/tests/stalls.rs` (same seeds, same draws for `max` = 30 ms);
+/// with `late`, instead, bursts of late delivery: the states arrive 2 ms to `max` late for
+/// 5-50 ms, at the same random times.
+fn random_stalls(seed: u64, end: f64, max: f64, late: bool) -> Vec<Disturbance> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut out = Vec::new();
     let mut t = 1.0;
     loop {
         t += -0.5 * (1.0 - rng.random::<f64>()).ln();
-        let duration = rng.random_range(0.005..=max);
+        let (duration, latency) = if late {
+            (
+                rng.random_range(0.005..=0.050),
+                rng.random_range(0.002..=max),
+            )
+        } else {
+            (rng.random_range(0.005..=max), 0.0)
+        };
         if t + duration >= end {
             return out;
         }
-        out.push(Disturbance::Stall { from: t, duration });
+        out.push(if late {
+            Disturbance::Late {
+                from: t,
+                duration,
+                latency,
+            }
+        } else {
+            Disturbance::Stall { from: t, duration }
+        });
         t += duration;
     }
 }
 
-fn case(name: &str, duration: f64, delay: usize, v: Variant) -> (Scenario, ControllerSpec) {
+fn case(
+    name: &str,
+    duration: f64,
+    delay: usize,
+    stamped: bool,
+    v: Variant,
+) -> (Scenario, ControllerSpec) {
     let mut sc = match name {
         "ground" | "fig8" | "ground3" => Scenario::paper(Schedule::Ground),
         "orbit" | "orbit3" => Scenario::paper(Schedule::Space),
@@ -74,6 +102,7 @@ fn case(name: &str, duration: f64, delay: usize, v: Variant) -> (Scenario, Contr
     };
     sc.duration = duration;
     sc.delay_periods = delay;
+    sc.stamped_states = stamped;
     if name == "fig8" {
         sc.trajectory = figure_eight();
     }
@@ -132,6 +161,8 @@ fn main() {
     let max_stall: f64 = get("--max-stall").map_or(0.030, |s| s.parse().unwrap());
     let seeds: u64 = get("--seeds").map_or(8, |s| s.parse().unwrap());
     let delay: usize = get("--delay").map_or(0, |s| s.parse().unwrap());
+    let late = args.iter().any(|a| a == "--late");
+    let stamped = !args.iter().any(|a| a == "--unstamped");
     let cases: Vec<String> = get("--cases")
         .unwrap_or_else(|| "ground,orbit,switch,fig8,orbit3,ground3".into())
         .split(',')
@@ -143,7 +174,12 @@ fn main() {
         .map(Variant::parse)
         .collect();
     println!(
-        "{duration} s, stalls 5 ms to {:.0} ms, {seeds} seeds, delay {delay} periods",
+        "{duration} s, {} {:.0} ms, {seeds} seeds, delay {delay} periods, stamped states: {stamped}",
+        if late {
+            "late delivery (5-50 ms bursts), latency 2 ms to"
+        } else {
+            "stalls 5 ms to"
+        },
         max_stall * 1e3
     );
     println!(
@@ -155,11 +191,11 @@ fn main() {
         for &v in &variants {
             let name = name.clone();
             handles.push(thread::spawn(move || {
-                let (sc, spec) = case(&name, duration, delay, v);
+                let (sc, spec) = case(&name, duration, delay, stamped, v);
                 let calm = measure(&sc, &spec, Vec::new());
                 let per_seed: Vec<String> = (1..=seeds)
                     .map(|seed| {
-                        let m = measure(&sc, &spec, random_stalls(seed, duration, max_stall));
+                        let m = measure(&sc, &spec, random_stalls(seed, duration, max_stall, late));
                         format!("{:.2} ({})", m.0 * 1e3, m.1)
                     })
                     .collect();

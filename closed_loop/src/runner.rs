@@ -95,6 +95,17 @@ pub enum Disturbance {
     /// before the stall (the plant's next state is not in yet); the timer reports the
     /// periods it skipped.
     Stall { from: f64, duration: f64 },
+    /// The transport delivers every state `latency` [s] late over `[from, from + duration)`
+    /// (a stalled writer thread or DDS path, while the plant and the controller run on): a
+    /// period there gets the newest measurement taken at least `latency` before it, with
+    /// that measurement's own stamp, or no new state if it was delivered already. The
+    /// stamp is the measurement's time, so the controller can tell the state is late
+    /// (`farc_controller::period::StampAge`).
+    Late {
+        from: f64,
+        duration: f64,
+        latency: f64,
+    },
     /// A burst of wildly wrong but finite states over `[from, from + duration)`: the
     /// controller sees `q` uniform in `[-q_amp, q_amp]` [rad] and `qd` uniform in
     /// `[-qd_amp, qd_amp]` [rad/s], independently every period (seeded, deterministic).
@@ -226,6 +237,10 @@ pub struct Scenario {
     pub analyze_approximation: bool,
     /// Disturbances of the live loop, injected (none in the paper's setting).
     pub disturbances: Vec<Disturbance>,
+    /// Whether a state's stamp is its measurement's time (`true`, the default), or its
+    /// receipt (`false`: a publisher without usable stamps; the controller cannot tell a
+    /// late state, [`Disturbance::Late`]).
+    pub stamped_states: bool,
 }
 
 impl Scenario {
@@ -245,6 +260,7 @@ impl Scenario {
             trajectory: TrajectoryConfig::default(),
             analyze_approximation: false,
             disturbances: Vec::new(),
+            stamped_states: true,
         }
     }
 
@@ -489,9 +505,25 @@ pub fn run_with(
     let mut garbage_rng =
         ChaCha8Rng::seed_from_u64(scenario.noise.map_or(0, |n| n.seed) ^ 0x9e37_79b9_7f4a_7c15);
     let mut held: Option<(Vec<f64>, Vec<f64>, u64, f64)> = None;
-    // Stall: periods skipped so far, and the sample delivered last before it.
+    // Stall: periods skipped so far, and the sample delivered last before it (q, qd, seq,
+    // stamp, received).
     let mut stalled_periods = 0u64;
-    let mut last_delivered: (Vec<f64>, Vec<f64>, u64, f64) = (q0.clone(), qd0.clone(), 0, 0.0);
+    let mut last_delivered: (Vec<f64>, Vec<f64>, u64, f64, f64) =
+        (q0.clone(), qd0.clone(), 0, 0.0, 0.0);
+    // Late: the measurements of the last `late_depth` periods (ring, by period index), and
+    // the index of the newest one delivered.
+    let late_depth = scenario
+        .disturbances
+        .iter()
+        .filter_map(|d| match *d {
+            Disturbance::Late { latency, .. } => Some((latency / dt).round() as usize + 1),
+            _ => None,
+        })
+        .max()
+        .unwrap_or(0);
+    let mut late_ring: Vec<(Vec<f64>, Vec<f64>)> = vec![(q0.clone(), qd0.clone()); late_depth];
+    let mut newest_delivered = 0usize;
+    let mut late_repeat = (q0.clone(), qd0.clone());
     let mut garbage = (vec![0.0; n], vec![0.0; n]);
     // The control period, on the runner's clock `t = k dt` [s] (a restart moves its
     // trajectory origin).
@@ -564,10 +596,47 @@ pub fn run_with(
                 _ => {}
             }
         }
-        let (mut seq, mut received) = (k as u64 + 1, t);
+        let (mut seq, mut stamp, mut received) = (k as u64 + 1, t, t);
+        if late_depth > 0 {
+            let slot = &mut late_ring[k % late_depth];
+            slot.0.copy_from_slice(q_meas);
+            slot.1.copy_from_slice(qd_meas);
+            let late = scenario.disturbances.iter().find_map(|d| match *d {
+                Disturbance::Late {
+                    from,
+                    duration,
+                    latency,
+                } if Disturbance::active(from, duration, t) => {
+                    Some((latency / dt).round() as usize)
+                }
+                _ => None,
+            });
+            match late {
+                Some(lag) if k >= lag && k - lag > newest_delivered => {
+                    // The newest measurement that has arrived, with its own stamp.
+                    let idx = k - lag;
+                    newest_delivered = idx;
+                    let m = &late_ring[idx % late_depth];
+                    (q_meas, qd_meas, seq, stamp) = (&m.0, &m.1, idx as u64 + 1, idx as f64 * dt);
+                }
+                Some(_) => {
+                    // Nothing newer has arrived: the state delivered last, as it was.
+                    late_repeat.0.copy_from_slice(&last_delivered.0);
+                    late_repeat.1.copy_from_slice(&last_delivered.1);
+                    (q_meas, qd_meas, seq, stamp, received) = (
+                        &late_repeat.0,
+                        &late_repeat.1,
+                        last_delivered.2,
+                        last_delivered.3,
+                        last_delivered.4,
+                    );
+                }
+                None => newest_delivered = k,
+            }
+        }
         if holding {
             let h = held.get_or_insert_with(|| (q_meas.clone(), qd_meas.clone(), seq, t));
-            (q_meas, qd_meas, seq, received) = (&h.0, &h.1, h.2, h.3);
+            (q_meas, qd_meas, seq, stamp, received) = (&h.0, &h.1, h.2, h.3, h.3);
         } else {
             held = None;
         }
@@ -597,21 +666,28 @@ pub fn run_with(
         }
         let skipped = std::mem::take(&mut stalled_periods);
         if skipped == 0 {
-            last_delivered.0.copy_from_slice(q_meas);
-            last_delivered.1.copy_from_slice(qd_meas);
-            (last_delivered.2, last_delivered.3) = (seq, received);
+            if seq != last_delivered.2 {
+                last_delivered.0.copy_from_slice(q_meas);
+                last_delivered.1.copy_from_slice(qd_meas);
+                (last_delivered.2, last_delivered.3, last_delivered.4) = (seq, stamp, received);
+            }
         } else {
             // The first period after a stall: the state from before it.
-            (q_meas, qd_meas, seq, received) = (
+            (q_meas, qd_meas, seq, stamp, received) = (
                 &last_delivered.0,
                 &last_delivered.1,
                 last_delivered.2,
                 last_delivered.3,
+                last_delivered.4,
             );
         }
         let sample = Sample {
             seq,
-            stamp: received,
+            stamp: if scenario.stamped_states {
+                stamp
+            } else {
+                received
+            },
             received,
             q: q_meas,
             qd: qd_meas,

@@ -15,7 +15,16 @@
 //! the 3-link one: measured in L11, so the test can fail. Not covered, because it fails:
 //! the 3-link arm on the ground (L11).
 //!
-//! Cost (release, 2026-12-20): ~10 s of test time on 2 cores (under load).
+//! Late delivery (`Disturbance::Late`): the loop runs on while the states arrive 2-15 ms
+//! late in bursts of 5-50 ms (the live trace saw states 5-16 ms old at receipt). With the
+//! control period's stamp-age rule (`farc_controller::period::StampAge`, L11) the default
+//! FARC compares each late state with the reference at its stamp's time and rides through
+//! on the same cases; with the stamps hidden (the receipt-time rule it replaced) the same
+//! bursts put it at the limit for 528-1083 periods per 30 s on the 2-link arm, which the
+//! test checks too, so it can fail both ways.
+//!
+//! Cost (release, 2026-12-20): ~10 s of test time on 2 cores (under load), ~20 s more for
+//! the late-delivery test.
 
 use std::thread;
 
@@ -41,6 +50,29 @@ fn random_stalls(seed: u64, end: f64) -> Vec<Disturbance> {
             return out;
         }
         out.push(Disturbance::Stall { from: t, duration });
+        t += duration;
+    }
+}
+
+/// Bursts of late delivery from 1 s to `end`, at the times of [`random_stalls`]'s draws
+/// (gaps exponential with mean 0.5 s): for 5-50 ms each, every state arrives 2-15 ms late
+/// (seeded). The live trace of 2026-12-20 saw states 5-16 ms old at receipt.
+fn random_late(seed: u64, end: f64) -> Vec<Disturbance> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut out = Vec::new();
+    let mut t = 1.0;
+    loop {
+        t += -0.5 * (1.0 - rng.random::<f64>()).ln();
+        let duration = rng.random_range(0.005..=0.050);
+        let latency = rng.random_range(0.002..=0.015);
+        if t + duration >= end {
+            return out;
+        }
+        out.push(Disturbance::Late {
+            from: t,
+            duration,
+            latency,
+        });
         t += duration;
     }
 }
@@ -123,6 +155,65 @@ fn farc_rides_through_random_loop_stalls_without_saturating_on_two_trajectories_
         // orbit, whatever the law does; more than 3 mm would be a loop that did not recover.
         if stalled.1 > calm.1 || stalled.0 > calm.0 + 3e-3 {
             failures.push(line);
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+#[test]
+fn farc_rides_through_bursts_of_late_states_by_their_stamps_and_saturates_without_them() {
+    let duration = 30.0;
+    let cases = [
+        "circle, ground",
+        "circle, orbit",
+        "circle, switch",
+        "figure-eight, ground",
+        // "3-link, ground": 3 of these 4 seeds chatter at the limit (L11, open).
+        "3-link, orbit",
+    ];
+    let handles: Vec<_> = cases
+        .into_iter()
+        .map(|name| {
+            thread::spawn(move || {
+                let (sc, spec) = case(name, duration);
+                let calm = measure(&sc, &spec, Vec::new());
+                (1..=4u64)
+                    .map(|seed| {
+                        let late = random_late(seed, duration);
+                        let stamped = measure(&sc, &spec, late.clone());
+                        let mut unstamped_sc = sc.clone();
+                        unstamped_sc.stamped_states = false;
+                        let unstamped = measure(&unstamped_sc, &spec, late);
+                        (name, seed, calm, stamped, unstamped)
+                    })
+                    .collect::<Vec<_>>()
+            })
+        })
+        .collect();
+    let mut failures = Vec::new();
+    for (name, seed, calm, stamped, unstamped) in
+        handles.into_iter().flat_map(|h| h.join().unwrap())
+    {
+        let line = format!(
+            "{name} seed {seed}: task RMS {:.3} mm (calm {:.3} mm, stamps hidden {:.3} mm), {} periods at the limit (calm {}, stamps hidden {})",
+            stamped.0 * 1e3,
+            calm.0 * 1e3,
+            unstamped.0 * 1e3,
+            stamped.1,
+            calm.1,
+            unstamped.1
+        );
+        println!("{line}");
+        // Each late state is compared with the reference at its stamp's time; what remains
+        // is the feedback acting on older states (measured: +0.2-1.8 mm).
+        if stamped.1 > calm.1 || stamped.0 > calm.0 + 3e-3 {
+            failures.push(line.clone());
+        }
+        // The bursts are what the test says: with the stamps hidden (the receipt-time
+        // rule) the same late states saturate the default law (measured: 528-1083 periods
+        // per run on the 2-link arm, ~75 % of the run on the 3-link one).
+        if unstamped.1 < 100 {
+            failures.push(format!("{line}: the bursts did not reach the law"));
         }
     }
     assert!(failures.is_empty(), "{failures:#?}");

@@ -15,16 +15,21 @@
 //! |---|---|---|---|
 //! | a period is due | at every tick (a step on a new, fresh state; the last step's torque again on a fresh state already stepped: *held*) | when a new, fresh state arrives; else, while the state is not fresh, once a period (zero torque) | when a new state's stamp reaches the next deadline; else when the clock passes a deadline and the state is not fresh (zero torque) |
 //! | fresh state | received at most `state_timeout` before the tick woke | received at most `state_timeout` before the wake | its stamp at most `state_timeout` behind the clock (only the zero-torque branch asks) |
-//! | `t` (trajectory time) | state receipt − `t0` | state stamp − `t0` | state stamp (or the deadline passed) − `t0` |
+//! | `t` (trajectory time) | state receipt − its age by its stamp ([`StampAge`]) − `t0` | state stamp − `t0` | state stamp (or the deadline passed) − `t0` |
 //! | `t0` | receipt of the first state stepped | stamp of the first state stepped | stamp of the first state stepped, or the first deadline passed without one |
 //! | `dt` | period × (ticks since the last step, with the periods the timer skipped; 1 + skipped after zero torque) | stamp − previous stamp (one period if it does not advance) | max(stamp − previous stamp, one period) |
 //! | counted in [`Counts::periods`] | every tick | steps only | steps and zero-torque deadlines |
 //! | monitor sample | every `monitor_every`-th counted period with a fresh state | every `monitor_every`-th step | every `monitor_every`-th counted period (also while zero torque: the reference on sim time) |
 //!
-//! Why the timer trigger steps only on a new state and takes `t` from its receipt: the
-//! tracking error is `q(t_s) - q_d(t_s)`, measurement and reference at the measurement's
-//! time `t_s`, which the receipt gives up to the transport latency (the header stamp is
-//! not used: publishers that leave it zero exist, and its clock need not be the loop's). Stepping again on a state already used, at the tick's time, would compare
+//! Why the timer trigger steps only on a new state and takes `t` from its receipt and its
+//! stamp: the tracking error is `q(t_s) - q_d(t_s)`, measurement and reference at the
+//! measurement's time `t_s`. The receipt gives `t_s` up to the transport latency; a state
+//! that arrives late (a stalled writer or transport: 5-16 ms was measured live) would be
+//! compared with a reference that far ahead. The header stamp gives the lateness, but its
+//! clock need not be the loop's and some publishers leave it zero, so only its
+//! *variation* is used: [`StampAge`] keeps the lower envelope of `receipt - stamp` and
+//! moves `t` back by how far a state is above it (0 for a stamp that does not advance or
+//! jumps). Stepping again on a state already used, at the tick's time, would compare
 //! an old `q` with a newer `q_d`: a phantom error `q̇_d × age` that grows through any gap
 //! in the state stream (a scheduling stall, a DDS hiccup), and at FARC's stiffness
 //! (βΛ = 25 000 N m/rad) a 5 ms gap at 0.5 rad/s is a 60 N m kick, a 25 ms one saturates
@@ -371,12 +376,76 @@ pub struct Period<'a, T> {
     pub dt: f64,
     /// Whether the law stepped in this period (false: zero torque, or a held tick).
     pub stepped: bool,
+    /// Timer trigger: how much later than the least-delayed state the stepped state
+    /// arrived, by its stamp ([`StampAge`]) [s]; its reference was taken that much before
+    /// its receipt. 0 where the law did not step, and on the other triggers.
+    pub state_age_s: f64,
     /// The latest state [rad], [rad/s] (zeros before the first).
     pub q: &'a [f64],
     pub qd: &'a [f64],
     /// When the monitor sample is due: the reference of this period (the tracking error
     /// is `reference - (q, qd)`).
     pub monitor: Option<&'a RefSample>,
+}
+
+/// How far a state's stamp says it is older than the least-delayed state (timer trigger).
+///
+/// `d = received - stamp` is the stamp clock's offset from the loop's clock plus the
+/// transport latency. Its lower envelope (the running minimum, allowed to rise by
+/// [`STAMP_DRIFT`] s/s so that a drifting clock is followed) stands for the offset plus the
+/// smallest latency, and `d - envelope` is how much later than that the state arrived: its
+/// *age*. A constant latency cannot be told from a clock offset and gives age 0. A stamp
+/// that does not advance (a publisher that leaves it zero, a repeated stamp) or that is
+/// more than [`STAMP_JUMP_S`] off the envelope (a restarted publisher, a reset clock) gives
+/// age 0 and starts the envelope again, so such a publisher gets the receipt-time rule.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StampAge<T> {
+    /// (stamp, receipt, envelope [s]) of the latest state seen.
+    last: Option<(T, T, f64)>,
+}
+
+/// How fast the envelope of [`StampAge`] may rise [s/s]: clocks that drift apart by up to
+/// 100 ppm are followed.
+pub const STAMP_DRIFT: f64 = 1e-4;
+
+/// A state whose `received - stamp` is farther than this from the envelope [s] restarts
+/// [`StampAge`] (a clock jump, not a latency).
+pub const STAMP_JUMP_S: f64 = 1.0;
+
+impl<T: LoopTime> Default for StampAge<T> {
+    fn default() -> Self {
+        StampAge { last: None }
+    }
+}
+
+impl<T: LoopTime> StampAge<T> {
+    /// The age [s] (>= 0) of a state stamped `stamp` and received at `received`; updates
+    /// the envelope.
+    pub fn age(&mut self, stamp: T, received: T) -> f64 {
+        let d = received.seconds_since(stamp);
+        let age = match self.last {
+            Some((last_stamp, last_received, envelope)) if stamp > last_stamp => {
+                let risen = envelope + STAMP_DRIFT * received.seconds_since(last_received).max(0.0);
+                if (d - risen).abs() > STAMP_JUMP_S {
+                    None
+                } else {
+                    let envelope = d.min(risen);
+                    self.last = Some((stamp, received, envelope));
+                    Some(d - envelope)
+                }
+            }
+            _ => None,
+        };
+        age.unwrap_or_else(|| {
+            self.last = Some((stamp, received, d));
+            0.0
+        })
+    }
+
+    /// Forget the envelope (the next state has age 0).
+    pub fn reset(&mut self) {
+        self.last = None;
+    }
 }
 
 /// The control period of one loop (see the module doc). `T`: the loop's clock.
@@ -405,6 +474,8 @@ pub struct ControlCore<T: LoopTime> {
     last_step: Option<Status>,
     /// Timer: periods since the newest step (held ticks and the periods they skipped).
     held_periods: u64,
+    /// Timer: the stepped state's age from its stamp.
+    stamp_age: StampAge<T>,
     counts: Counts,
 }
 
@@ -434,6 +505,7 @@ impl<T: LoopTime> ControlCore<T> {
             last_output: None,
             last_step: None,
             held_periods: 0,
+            stamp_age: StampAge::default(),
             counts: Counts::default(),
         })
     }
@@ -484,6 +556,7 @@ impl<T: LoopTime> ControlCore<T> {
         self.last_output = None;
         self.last_step = None;
         self.held_periods = 0;
+        self.stamp_age.reset();
     }
 
     /// The final command when the loop stops: zero torque.
@@ -525,6 +598,7 @@ impl<T: LoopTime> ControlCore<T> {
         let fresh_at = |now: T| state.is_some_and(|s| now.seconds_since(s.received) <= timeout);
         let had_state = state.is_some();
         // (time of the period, status, dt, whether a monitor sample may be due, stepped)
+        let mut state_age_s = 0.0;
         let (at, status, dt, monitored, stepped) = match wake {
             Wake::Timer {
                 deadline,
@@ -541,9 +615,11 @@ impl<T: LoopTime> ControlCore<T> {
                     }
                     (Some(s), _) if fresh_at(woke) => {
                         self.last_seq = s.seq;
+                        let age = self.stamp_age.age(s.stamp, s.received);
                         let t0 = *self.t0.get_or_insert(s.received);
                         let dt = self.period_s * (1 + skipped + self.held_periods) as f64;
-                        let status = self.step(law, s.received.seconds_since(t0), dt);
+                        state_age_s = age;
+                        let status = self.step(law, s.received.seconds_since(t0) - age, dt);
                         self.last_step = Some(status.clone());
                         self.held_periods = 0;
                         (deadline, status, dt, true, true)
@@ -629,6 +705,7 @@ impl<T: LoopTime> ControlCore<T> {
             tau: &self.tau,
             dt,
             stepped,
+            state_age_s,
             q: &self.q,
             qd: &self.qd,
             monitor: monitor.then_some(&self.reference),
@@ -841,12 +918,18 @@ mod tests {
     }
 
     #[test]
-    fn t0_is_the_receipt_of_the_first_state_stepped_and_t_follows_receipts_not_stamps() {
+    fn t0_is_the_receipt_of_the_first_state_stepped_and_t_follows_receipts_on_time() {
+        // Stamps on another clock; the second state is as late after its stamp as the first.
         let (mut c, mut law) = (core(Trigger::Timer), Probe::new());
         due(&mut c, &mut law, tick(MS), None);
         due(&mut c, &mut law, tick(2 * MS), sample(1, 777, 2 * MS - 10));
         assert_eq!(c.t0(), Some(2 * MS - 10));
-        due(&mut c, &mut law, tick(7 * MS), sample(2, 999, 6 * MS - 10));
+        due(
+            &mut c,
+            &mut law,
+            tick(7 * MS),
+            sample(2, 777 + 4 * MS, 6 * MS - 10),
+        );
         assert_eq!(law.steps[0].1, q_ref_at(0.0));
         assert_eq!(
             law.steps[1].1,
@@ -914,6 +997,119 @@ mod tests {
             "dt over the gap: {}",
             law.steps[1].0
         );
+    }
+
+    /// The age of the stepped state, from a timer period on `state`.
+    fn age_of(
+        c: &mut ControlCore<i64>,
+        law: &mut Probe,
+        at: i64,
+        state: Option<Sample<'_, i64>>,
+    ) -> f64 {
+        c.period(law, tick(at), state)
+            .expect("a period is due")
+            .state_age_s
+    }
+
+    #[test]
+    fn a_late_state_is_compared_with_the_reference_at_its_stamps_time_not_its_receipt() {
+        // Stamps on another clock (7 s ahead), states written every 1 ms and received
+        // 0.3 ms later; the third is received 8 ms late (a stalled writer or transport).
+        let (mut c, mut law) = (core(Trigger::Timer), Probe::new());
+        let stamp = |k: i64| 7_000 * MS + k * MS;
+        assert_eq!(
+            age_of(&mut c, &mut law, MS, sample(1, stamp(0), 300_000)),
+            0.0
+        );
+        assert_eq!(
+            age_of(&mut c, &mut law, 2 * MS, sample(2, stamp(1), MS + 300_000)),
+            0.0
+        );
+        let age = age_of(
+            &mut c,
+            &mut law,
+            11 * MS,
+            sample(3, stamp(2), 10 * MS + 300_000),
+        );
+        // (less the envelope's allowed drift over the 9 ms: 0.9 us)
+        assert!((age - 8e-3).abs() < 2e-6, "age {age}");
+        // t0 is the first state's receipt: the late state's reference is at its write time,
+        // 2 ms after the first state's (plus the envelope's drift allowance), not at its
+        // receipt (10 ms after).
+        let (q_ref, expect) = (&law.steps[2].1, q_ref_at(2e-3 + 0.9e-6));
+        assert!(
+            q_ref.iter().zip(&expect).all(|(a, b)| (a - b).abs() < 1e-9),
+            "{q_ref:?} vs {expect:?}"
+        );
+        // The next state on time: age 0 again.
+        assert!(
+            age_of(
+                &mut c,
+                &mut law,
+                12 * MS,
+                sample(4, stamp(11), 11 * MS + 300_000)
+            )
+            .abs()
+                < 1e-12
+        );
+    }
+
+    #[test]
+    fn a_stamp_that_does_not_advance_or_jumps_gives_the_receipt_time() {
+        let (mut c, mut law) = (core(Trigger::Timer), Probe::new());
+        // A publisher that leaves the stamp zero: the late state is taken at its receipt.
+        due(&mut c, &mut law, tick(0), sample(1, 0, 0));
+        due(&mut c, &mut law, tick(MS), sample(2, 0, MS));
+        assert_eq!(age_of(&mut c, &mut law, 10 * MS, sample(3, 0, 9 * MS)), 0.0);
+        assert_eq!(law.steps[2].1, q_ref_at(9e-3));
+        // A stamp clock that jumps (a restarted publisher): age 0, the envelope starts again.
+        let (mut c, mut law) = (core(Trigger::Timer), Probe::new());
+        due(&mut c, &mut law, tick(0), sample(1, 500_000 * MS, 0));
+        due(&mut c, &mut law, tick(MS), sample(2, 500_001 * MS, MS));
+        assert_eq!(
+            age_of(
+                &mut c,
+                &mut law,
+                3 * MS,
+                sample(3, 500_002 * MS - 2_000 * MS, 2 * MS)
+            ),
+            0.0
+        );
+        assert_eq!(
+            age_of(
+                &mut c,
+                &mut law,
+                4 * MS,
+                sample(4, 500_003 * MS - 2_000 * MS, 3 * MS)
+            ),
+            0.0
+        );
+        assert!(
+            age_of(
+                &mut c,
+                &mut law,
+                6 * MS,
+                sample(5, 500_004 * MS - 2_000 * MS, 6 * MS)
+            ) > 1e-3
+        );
+    }
+
+    #[test]
+    fn stamp_age_follows_a_clock_that_drifts_50_ppm_and_sees_latency_above_its_floor() {
+        // 1000 s of states every 1 ms whose stamp clock runs 50 ppm slow (receipt - stamp
+        // grows 50 us a second): the envelope follows, ages stay 0.
+        let mut a = StampAge::<f64>::default();
+        let mut worst = 0.0f64;
+        for k in 0..1_000_000u64 {
+            let stamp = k as f64 * 1e-3;
+            let received = stamp * (1.0 + 50e-6) + 2e-4;
+            worst = worst.max(a.age(stamp, received));
+        }
+        assert!(worst < 1e-9, "age {worst} s from drift alone");
+        // A state 5 ms above the floor is 5 ms old.
+        let stamp = 1_000_000.0 * 1e-3;
+        let age = a.age(stamp, stamp * (1.0 + 50e-6) + 2e-4 + 5e-3);
+        assert!((age - 5e-3).abs() < 1e-6, "age {age}");
     }
 
     #[test]

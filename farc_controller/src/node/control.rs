@@ -265,6 +265,10 @@ pub struct DiagSnapshot {
     new_drops: u64,
     stale_periods: u64,
     held_periods: u64,
+    /// Steps on a state that arrived more than one period late by its stamp (since start),
+    /// and the latest such lateness in the window [s] (`period::StampAge`).
+    late_states: u64,
+    window_state_late_max_s: f64,
     step_failures: u64,
     /// Failed writes of the command, reference and tracking-error publishers.
     write_failures: [WriteFailures; 3],
@@ -382,6 +386,10 @@ pub struct ControlLoop {
     window_dropped_start: u64,
     window_periods_start: u64,
     window_saturated_start: u64,
+    /// Steps on states more than one period late (since start), and the largest lateness
+    /// in the current diagnostics window [s].
+    late_states: u64,
+    window_state_late_max_s: f64,
     throttle: Throttle,
 }
 
@@ -645,6 +653,11 @@ pub fn diagnostics_message(
         KeyValue::new("run_wake_latency_max_us", ins_us(snap.run_wake.max_ns)),
         KeyValue::new("stale_periods", snap.stale_periods.to_string()),
         KeyValue::new("held_periods", snap.held_periods.to_string()),
+        KeyValue::new("late_states", snap.late_states.to_string()),
+        KeyValue::new(
+            "state_late_max_ms",
+            format!("{:.3}", snap.window_state_late_max_s * 1e3),
+        ),
     ];
     status.values.extend(stall_keys(snap.run_stalls.as_ref()));
     status.values.extend([
@@ -801,6 +814,8 @@ impl ControlLoop {
             window_dropped_start: 0,
             window_periods_start: 0,
             window_saturated_start: 0,
+            late_states: 0,
+            window_state_late_max_s: 0.0,
             throttle: Throttle::new(Duration::from_secs(1)),
             cfg,
         })
@@ -882,6 +897,12 @@ impl ControlLoop {
                 state_age,
             };
         };
+        if p.stepped {
+            self.window_state_late_max_s = self.window_state_late_max_s.max(p.state_age_s);
+            if p.state_age_s > 1.0 / f64::from(self.cfg.rate_hz) {
+                self.late_states += 1;
+            }
+        }
         if p.status.is_law_torque() && farc_active {
             // The model's prediction with the torque actually sent (a held tick has no new
             // state: the next step's dt covers it).
@@ -973,6 +994,8 @@ impl ControlLoop {
             new_drops,
             stale_periods: counts.without_state(),
             held_periods: counts.held(),
+            late_states: self.late_states,
+            window_state_late_max_s: std::mem::take(&mut self.window_state_late_max_s),
             step_failures: counts.of(StatusKind::StepFailed),
             write_failures: self.out.io.failures(),
             snapshots_dropped: self.snapshots_dropped,
