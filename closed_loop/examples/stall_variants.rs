@@ -11,7 +11,8 @@
 //! `--late`: bursts of late delivery instead of stalls (`Disturbance::Late`: for 5-50 ms
 //! every state arrives 2 ms to `--max-stall` late, at the stalls' random times);
 //! `--unstamped`: the states' stamps are their receipts, so the controller cannot tell a
-//! late state (the receipt-time rule).
+//! late state (the receipt-time rule); `--with-stalls` (with `--late`): the stalls of 5-30 ms
+//! too, drawn independently.
 //!
 //! Cases: `ground` / `orbit` / `switch` (the paper's circle), `fig8` (figure-eight on the
 //! ground), `ground3` / `orbit3` (the 3-link arm). Variants: `default` (`farc`), `psd` (the
@@ -163,6 +164,7 @@ fn main() {
     let delay: usize = get("--delay").map_or(0, |s| s.parse().unwrap());
     let late = args.iter().any(|a| a == "--late");
     let stamped = !args.iter().any(|a| a == "--unstamped");
+    let both = late && args.iter().any(|a| a == "--with-stalls");
     let cases: Vec<String> = get("--cases")
         .unwrap_or_else(|| "ground,orbit,switch,fig8,orbit3,ground3".into())
         .split(',')
@@ -195,7 +197,11 @@ fn main() {
                 let calm = measure(&sc, &spec, Vec::new());
                 let per_seed: Vec<String> = (1..=seeds)
                     .map(|seed| {
-                        let m = measure(&sc, &spec, random_stalls(seed, duration, max_stall, late));
+                        let mut d = random_stalls(seed, duration, max_stall, late);
+                        if both {
+                            d.extend(random_stalls(seed + 1000, duration, 0.030, false));
+                        }
+                        let m = measure(&sc, &spec, d);
                         format!("{:.2} ({})", m.0 * 1e3, m.1)
                     })
                     .collect();
