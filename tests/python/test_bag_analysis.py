@@ -180,8 +180,11 @@ def test_live_and_offline_bags_give_the_same_metrics(launch, peer, tmp_path, too
     assert to == "space" and 3.5 < t_switch < 12, live["switches"]
     # Message rates of the live bag: the nodes' rates.
     rates = {t["topic"]: t for t in live["topics"]}
-    assert rates["/joint_states"]["rate_hz"] == pytest.approx(1000, rel=0.1)
-    assert rates["/effort_controller/commands"]["rate_hz"] == pytest.approx(1000, rel=0.1)
+    # 20 %: a recorder or QoS fault shows as 10x off (keep-last at 100 Hz, a 10 Hz echo);
+    # a busy host takes whole periods from the 1 kHz nodes (890/s recorded in CI on
+    # 2026-12-20 while the plant counted its overruns).
+    assert rates["/joint_states"]["rate_hz"] == pytest.approx(1000, rel=0.2)
+    assert rates["/effort_controller/commands"]["rate_hz"] == pytest.approx(1000, rel=0.2)
     assert rates["/farc_controller/tracking_error"]["rate_hz"] == pytest.approx(100, rel=0.1)
 
     # The offline run of the same scenario: the same switch time and length, limit 200 N m.

@@ -225,9 +225,16 @@ def test_bad_joint_states_are_dropped_counted_and_never_reach_the_torque(launch,
     state). No command in the whole test has a non-finite value."""
     mode = {"kind": "none"}
     names = ["joint1", "joint2"]
+    # Bad states built, by kind: counted where the kind is read, so a state built just
+    # before a phase ends and published just after is counted in its phase (the
+    # publisher's own count lags its build by the publish: 80 dropped for 79 "sent" was
+    # seen in CI, 2026-12-20).
+    built: dict[str, int] = {}
 
     def make():
         k = mode["kind"]
+        if k != "none":
+            built[k] = built.get(k, 0) + 1
         if k == "nan_position":
             return joint_state(names, [math.nan, 0.1], [0.0, 0.0])
         if k == "inf_velocity":
@@ -259,13 +266,14 @@ def test_bad_joint_states_are_dropped_counted_and_never_reach_the_torque(launch,
         before = _counters(peer.diagnostics(FQN)[-1][1]) if peer.diagnostics(FQN) else None
         if before is None:
             before = _counters(peer.wait_diagnostic(FQN, lambda d: True, 5))
-        sent0 = drv.periodic.count
+        sent0 = built.get(kind, 0)
         mode["kind"] = kind
         t0 = time.monotonic()
         peer.spin_for(0.4)
         mode["kind"] = "none"
-        sent = drv.periodic.count - sent0
         t1 = time.monotonic()
+        peer.spin_for(0.05)  # a state built before the switch is published by now
+        sent = built.get(kind, 0) - sent0
         after = _counters(peer.wait_diagnostic(FQN, lambda d: True, 5, since=t1 + 0.15))
         window = drv.commands.between(t0 + 0.05, t1)
         assert len(window) > 60, f"{kind}: the loop stalled ({len(window)} commands in 0.35 s, nominal 350)"
