@@ -112,36 +112,50 @@ fn measure(sc: &Scenario, spec: &ControllerSpec, stalls: Vec<Disturbance>) -> (f
     (w[0].task_rms(), w[0].saturated)
 }
 
-#[test]
-fn farc_rides_through_random_loop_stalls_without_saturating_on_two_trajectories_and_two_arms() {
-    let duration = 30.0;
-    let cases = [
-        "circle, ground",
-        "circle, orbit",
-        "circle, switch",
-        "figure-eight, ground",
-        // "3-link, ground" is not here: 2 of these 4 seeds chatter at the limit for 21-26 %
-        // of the run (docs/paper-notes.md L11, an open problem).
-        "3-link, orbit",
-    ];
-    let handles: Vec<_> = cases
+/// The cases both tests cover. "3-link, ground" is not here: after stalls 2 of the 4 seeds
+/// chatter at the limit for 21-26 % of the run, after late bursts 3 of 4 (docs/paper-notes.md
+/// L11, an open problem).
+const CASES: [&str; 5] = [
+    "circle, ground",
+    "circle, orbit",
+    "circle, switch",
+    "figure-eight, ground",
+    "3-link, orbit",
+];
+
+/// `run(scenario, spec, seed)` for seeds 1-4 of every case in [`CASES`], one thread per
+/// case, with the case's run without disturbances: `(name, seed, calm, result)`.
+fn over_cases_and_seeds<R: Send + 'static>(
+    duration: f64,
+    run: fn(&Scenario, &ControllerSpec, u64) -> R,
+) -> Vec<(&'static str, u64, (f64, usize), R)> {
+    let handles: Vec<_> = CASES
         .into_iter()
         .map(|name| {
             thread::spawn(move || {
                 let (sc, spec) = case(name, duration);
                 let calm = measure(&sc, &spec, Vec::new());
                 (1..=4u64)
-                    .map(|seed| {
-                        let stalls = random_stalls(seed, duration);
-                        let n = stalls.len();
-                        (name, seed, n, calm, measure(&sc, &spec, stalls))
-                    })
+                    .map(|seed| (name, seed, calm, run(&sc, &spec, seed)))
                     .collect::<Vec<_>>()
             })
         })
         .collect();
+    handles
+        .into_iter()
+        .flat_map(|h| h.join().expect("a run panicked"))
+        .collect()
+}
+
+#[test]
+fn farc_rides_through_random_loop_stalls_without_saturating_on_two_trajectories_and_two_arms() {
+    let duration = 30.0;
+    let runs = over_cases_and_seeds(duration, |sc, spec, seed| {
+        let stalls = random_stalls(seed, sc.duration);
+        (stalls.len(), measure(sc, spec, stalls))
+    });
     let mut failures = Vec::new();
-    for (name, seed, n, calm, stalled) in handles.into_iter().flat_map(|h| h.join().unwrap()) {
+    for (name, seed, calm, (n, stalled)) in runs {
         let line = format!(
             "{name} seed {seed} ({n} stalls): task RMS {:.3} mm (calm {:.3} mm), {} periods at the limit (calm {})",
             stalled.0 * 1e3,
@@ -163,37 +177,15 @@ fn farc_rides_through_random_loop_stalls_without_saturating_on_two_trajectories_
 #[test]
 fn farc_rides_through_bursts_of_late_states_by_their_stamps_and_saturates_without_them() {
     let duration = 30.0;
-    let cases = [
-        "circle, ground",
-        "circle, orbit",
-        "circle, switch",
-        "figure-eight, ground",
-        // "3-link, ground": 3 of these 4 seeds chatter at the limit (L11, open).
-        "3-link, orbit",
-    ];
-    let handles: Vec<_> = cases
-        .into_iter()
-        .map(|name| {
-            thread::spawn(move || {
-                let (sc, spec) = case(name, duration);
-                let calm = measure(&sc, &spec, Vec::new());
-                (1..=4u64)
-                    .map(|seed| {
-                        let late = random_late(seed, duration);
-                        let stamped = measure(&sc, &spec, late.clone());
-                        let mut unstamped_sc = sc.clone();
-                        unstamped_sc.stamped_states = false;
-                        let unstamped = measure(&unstamped_sc, &spec, late);
-                        (name, seed, calm, stamped, unstamped)
-                    })
-                    .collect::<Vec<_>>()
-            })
-        })
-        .collect();
+    let runs = over_cases_and_seeds(duration, |sc, spec, seed| {
+        let late = random_late(seed, sc.duration);
+        let stamped = measure(sc, spec, late.clone());
+        let mut unstamped_sc = sc.clone();
+        unstamped_sc.stamped_states = false;
+        (stamped, measure(&unstamped_sc, spec, late))
+    });
     let mut failures = Vec::new();
-    for (name, seed, calm, stamped, unstamped) in
-        handles.into_iter().flat_map(|h| h.join().unwrap())
-    {
+    for (name, seed, calm, (stamped, unstamped)) in runs {
         let line = format!(
             "{name} seed {seed}: task RMS {:.3} mm (calm {:.3} mm, stamps hidden {:.3} mm), {} periods at the limit (calm {}, stamps hidden {})",
             stamped.0 * 1e3,

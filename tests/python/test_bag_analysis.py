@@ -181,8 +181,8 @@ def test_live_and_offline_bags_give_the_same_metrics(launch, peer, tmp_path, too
     # Message rates of the live bag: the nodes' rates.
     rates = {t["topic"]: t for t in live["topics"]}
     # 20 %: a recorder or QoS fault shows as 10x off (keep-last at 100 Hz, a 10 Hz echo);
-    # a busy host takes whole periods from the 1 kHz nodes (890/s recorded in CI on
-    # 2026-12-20 while the plant counted its overruns).
+    # with the host busy, 890/s was recorded in CI on 2026-12-20 (whether the plant skipped
+    # periods or the recorder missed samples was not measured).
     assert rates["/joint_states"]["rate_hz"] == pytest.approx(1000, rel=0.2)
     assert rates["/effort_controller/commands"]["rate_hz"] == pytest.approx(1000, rel=0.2)
     assert rates["/farc_controller/tracking_error"]["rate_hz"] == pytest.approx(100, rel=0.1)
