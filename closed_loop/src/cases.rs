@@ -15,16 +15,18 @@ use crate::runner::{ComputedTorque, ControllerSpec};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum Named {
-    /// FARC, the default variant (Table 2, eps = 0.1, projections; docs/paper-notes.md).
+    /// FARC with Table 2's gains, bounded by construction (eps = 0.1, projections;
+    /// docs/paper-notes.md).
     Farc,
     /// FARC exactly as printed with Table 2 (eps = 0.001, no projections).
     FarcPrinted,
-    /// The default variant before issue 14: eps = 0.1 and clips (delta >= 1e-3,
+    /// The bounded variant's predecessor (the default before issue 14): eps = 0.1 and clips (delta >= 1e-3,
     /// eps_hat <= 10, |theta_i| <= 1e3), anti-windup on theta only. For comparison.
     FarcClipped,
     /// The learning variant: composite adaptation (prediction error and tracking error),
     /// W_hat kept symmetric positive definite, a partition of the whole joint range, and
-    /// beta Lambda = 2000 N m/rad (docs/paper-notes.md, "The learning variant").
+    /// beta Lambda = 2000 N m/rad (docs/paper-notes.md, "The learning variant"). The
+    /// nodes' and the CLI's default.
     FarcLearning,
     /// The paper's PD: kp = 250, kd = 25, ground gravity term.
     Pd,
@@ -48,7 +50,7 @@ impl Named {
 
     pub fn label(self) -> &'static str {
         match self {
-            Named::Farc => "FARC (default)",
+            Named::Farc => "FARC (bounded)",
             Named::FarcPrinted => "FARC (as printed)",
             Named::FarcClipped => "FARC (clipped, before #14)",
             Named::FarcLearning => "FARC (learning)",

@@ -184,7 +184,7 @@ fn side_by_side_jobs() -> Vec<Job> {
             "≈ 25 000".into(),
         ),
         (
-            "FARC (default, bounded)".into(),
+            "FARC (bounded)".into(),
             Some(Named::Farc.spec(Some(LIMIT))),
             String::new(),
         ),
@@ -526,7 +526,7 @@ pub fn report() -> Result<String> {
              Frozen: the adaptation frozen at 60 s, as in §2; RMS over [80, 120] s of the learning run / the frozen \
              run (their ratio).\n\n\
              | case | model | learning: task RMS (mm) | prediction | peak τ1 / τ2 (N·m) | run | [80, 120] s learning / \
-             frozen at 60 s (mm) | run | default FARC: task RMS (mm) | run |\n\
+             frozen at 60 s (mm) | run | bounded FARC: task RMS (mm) | run |\n\
              |---|---|---|---|---|---|---|---|---|---|"
                 .into(),
             transfer_jobs(),

@@ -228,8 +228,10 @@ pub fn plan(long_s: f64) -> Plan<'static> {
         "Produced by `cargo run --release -p closed_loop --bin farc_offline -- study --out docs/results.md` \
          (deterministic: rerunning gives the same numbers). Arm: Table 1; trajectory: Table 2 circle; \
          1 kHz control with zero-order hold, RK4 at 1 ms; metrics over t ∈ [2, 10] s unless stated. \
-         Controllers: **FARC (default)** = Table 2 with ε = 0.1, bounded by construction (box projections, \
-         leakage, a noise-sized dead zone; `docs/paper-notes.md`, Eqs. B1–B9); **FARC (clipped, before #14)** = \
+         Controllers: **FARC (bounded)** = Table 2 with ε = 0.1, bounded by construction (box projections, \
+         leakage, a noise-sized dead zone; `docs/paper-notes.md`, Eqs. B1–B9); **FARC (learning)** = the learning variant, \
+         the nodes' and the CLI's default (composite adaptation, Ŵ kept positive definite, β·Λ = 2000; Eqs. L1–L11); \
+         **FARC (clipped, before #14)** = \
          the previous default (ε = 0.1 and clips); **FARC (as printed)** = Table 2 exactly; **PD + gravity** = the paper's baseline (kp = 250, kd = 25, \
          ground G(q) also in orbit); **PD kp=25000 kd=500** = a plain PD with FARC's effective gains β·Λ and β; \
          **Computed torque (true model)** = τ = W(x)⁻¹(q̈_ref + 100 ė + 2500 e − U(x)) with the plant's own U, W \
@@ -513,7 +515,7 @@ fn approximation_section(p: &mut Plan) {
             p.epsilon = 0.1;
             ControllerSpec::Farc(Box::new(p))
         }),
-        ("FARC (default)", Named::Farc.spec(None)),
+        ("FARC (bounded)", Named::Farc.spec(None)),
         (
             "PD kp = β·Λ = 25000, kd = β = 500, no model",
             Named::PdEffective.spec(None),
@@ -596,7 +598,7 @@ fn robustness_section(p: &mut Plan, long_s: f64) {
                 ..FarcParams::paper(2)
             },
         ),
-        ("bounded default (Eqs. B3–B8)", FarcParams::paper(2)),
+        ("bounded (Eqs. B3–B8)", FarcParams::paper(2)),
     ];
     for (label, params) in ablations {
         let spec = ControllerSpec::Farc(Box::new(params));
@@ -670,7 +672,7 @@ fn transfer_section(p: &mut Plan) {
          [rad] (q̇2 up to 0.8 rad/s). Waypoints: a C¹ cubic spline through \
          q = (−0.96, 1.92), (−0.3, 1.2), (0.4, 1.6), (−0.5, 2.4), (−1.4, 1.0), (−0.96, 1.92) rad at \
          t = 0, 2, …, 10 s (sweeps q1 over 1.8 rad and q2 over 1.4 rad, outside the circle's range).\n\n\
-         | trajectory — model | FARC (default) | peak τ1 / τ2 (N·m) | FARC (as printed) | PD kp=25000 kd=500 | PD + gravity (paper) | Computed torque (true model) |\n\
+         | trajectory — model | FARC (bounded) | peak τ1 / τ2 (N·m) | FARC (as printed) | PD kp=25000 kd=500 | PD + gravity (paper) | Computed torque (true model) |\n\
          |---|---|---|---|---|---|---|",
     );
     let (eight, waypoints) = (crate::cases::figure_eight(), crate::cases::waypoints());
@@ -837,7 +839,7 @@ fn gravity_section(p: &mut Plan) {
     p.line(
         "## 9. Other gravities and a heavier arm (the paper's 10 s case)\n\n\
          Ground model, Table 1 arm, other gravities:\n\n\
-         | gravity (m/s²) | FARC (default) task RMS (mm) | peak τ1 / τ2 (N·m) | PD + the arm's gravity term (mm) | \
+         | gravity (m/s²) | FARC (bounded) task RMS (mm) | peak τ1 / τ2 (N·m) | PD + the arm's gravity term (mm) | \
          PD + Earth's gravity term (mm) |\n|---|---|---|---|---|",
     );
     for (name, g) in [("Earth", 9.81), ("Mars", 3.71), ("Moon", 1.62)] {
@@ -860,7 +862,7 @@ fn gravity_section(p: &mut Plan) {
     p.line(
         "\nA second link 50 % heavier (mass 3 → 4.5 kg, inertia 0.25 → 0.375 kg·m²), same controllers and \
          parameters (FARC is model-free; the PD's gravity term is the arm's):\n\n\
-         | model | FARC (default) task RMS (mm) | peak τ1 / τ2 (N·m) | PD + the arm's gravity term (mm) | \
+         | model | FARC (bounded) task RMS (mm) | peak τ1 / τ2 (N·m) | PD + the arm's gravity term (mm) | \
          Table 1 arm, FARC (mm) |\n|---|---|---|---|---|",
     );
     for sched in [Schedule::Ground, Schedule::Space] {
@@ -1091,7 +1093,7 @@ mod tests {
         assert_eq!(plan().jobs(), 3 * Named::ALL.len() + 5 + 4);
         let sequential = plan().run(1).unwrap();
         assert!(
-            sequential.contains("| FARC (default) — ground | 1.2547 |"),
+            sequential.contains("| FARC (bounded) — ground | 1.2547 |"),
             "{sequential}"
         );
         assert!(

@@ -27,7 +27,7 @@ fn paper_job_writes_csv_figures_and_summary() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8(o.stdout).unwrap();
-    assert!(stdout.contains("| FARC (default) — space |"), "{stdout}");
+    assert!(stdout.contains("| FARC (bounded) — space |"), "{stdout}");
     for f in ["farc_ground.csv", "pd_space.csv", "farc_switch.csv"] {
         let text = std::fs::read_to_string(out.join(f)).unwrap();
         assert_eq!(
@@ -121,6 +121,8 @@ fn soak_prints_a_window_table_per_seed() {
     let o = bin()
         .args([
             "soak",
+            "--controller",
+            "farc",
             "--model",
             "alternate",
             "--period",
@@ -184,7 +186,8 @@ fn streamed_run_csv_is_byte_identical_to_writing_the_collected_rows() {
         qd_std: 1e-3,
         seed: 5,
     });
-    let (_, rows) = run(&sc, &Named::Farc.spec_for(Some(200.0), &sc.arm)).unwrap();
+    // No --controller: the CLI's default.
+    let (_, rows) = run(&sc, &Named::FarcLearning.spec_for(Some(200.0), &sc.arm)).unwrap();
     assert_eq!(rows.len(), 2000);
     let mut w = CsvWriter::new(Vec::new(), 2).unwrap();
     rows.iter().for_each(|r| w.write(r).unwrap());

@@ -1,9 +1,10 @@
 # Parameters of the farc_controller node (ROS 2 parameter-file format).
 # Every parameter, its default and range: README "ROS 2 interface", or `ros2 param describe`.
-# Defaults are the paper's Table 2 with the default robust variant (docs/paper-notes.md).
+# The default law is farc-learning (README "Which is the default, and why"); the farc.*
+# and fuzzy.* values below are the paper's Table 2 for controller: farc / farc-printed.
 farc_controller:
   ros__parameters:
-    controller: farc          # farc | pd
+    controller: farc-learning # farc-learning | farc | farc-printed | pd
     gravity_mode: ground      # only the PD's gravity term follows it
     rate_hz: 1000             # read-only
     joints: [joint1, joint2]  # read-only; commands are in this order

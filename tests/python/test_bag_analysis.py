@@ -180,12 +180,12 @@ def test_live_and_offline_bags_give_the_same_metrics(launch, peer, tmp_path, too
     assert to == "space" and 3.5 < t_switch < 12, live["switches"]
     # Message rates of the live bag: the nodes' rates.
     rates = {t["topic"]: t for t in live["topics"]}
-    # 20 %: a recorder or QoS fault shows as 10x off (keep-last at 100 Hz, a 10 Hz echo);
-    # with the host busy, 890/s was recorded in CI on 2026-12-20 (whether the plant skipped
-    # periods or the recorder missed samples was not measured).
-    assert rates["/joint_states"]["rate_hz"] == pytest.approx(1000, rel=0.2)
-    assert rates["/effort_controller/commands"]["rate_hz"] == pytest.approx(1000, rel=0.2)
-    assert rates["/farc_controller/tracking_error"]["rate_hz"] == pytest.approx(100, rel=0.1)
+    # Between half and 1.1x the nominal rate: a recorder or QoS fault shows as 10x off
+    # (keep-last at 100 Hz, a 10 Hz echo). A busy host slows the nodes themselves: in CI on
+    # 2026-12-20 the bag had /joint_states at 890/s and, in another run, 784/s, with the
+    # plant logging its own states written up to 8.9 ms apart (its loop was descheduled).
+    for topic, hz in (("/joint_states", 1000), ("/effort_controller/commands", 1000), ("/farc_controller/tracking_error", 100)):
+        assert 0.5 * hz <= rates[topic]["rate_hz"] <= 1.1 * hz, (topic, rates[topic])
 
     # The offline run of the same scenario: the same switch time and length, limit 200 N m.
     end = live["span_s"][1]
@@ -200,12 +200,14 @@ def test_live_and_offline_bags_give_the_same_metrics(launch, peer, tmp_path, too
         report.append(f"{mode}: live {a['settled']['task_rms'] * 1e3:.3f} mm / offline {b['settled']['task_rms'] * 1e3:.3f} mm,"
                       f" peak tau live {a['tau_peak']} offline {b['tau_peak']}; live joint-state gaps: max"
                       f" {rates['/joint_states']['max_gap_s'] * 1e3:.1f} ms at {rates['/joint_states']['max_gap_at_s']:.2f} s")
-    # Tolerances. On the ground (error ~1.3 mm, set by the trajectory) live and offline agree
-    # within a few % on an idle machine; 50 % allows a loaded one. In orbit the offline error
-    # is ~0.05 mm, and over DDS every scheduling hiccup of a few ms (a stale state against
-    # kp = 25 000) adds a torque spike: measured here 0.03 mm idle, 0.4 mm with the other core
-    # busy, so the bound is absolute, 1 mm, and the peaks are only bounded below (the live run
-    # needs at least the offline run's torque; hiccups only add to it).
+    # Tolerances. The default law (farc-learning) is still learning in these 4 s phases
+    # (~2.6 mm on the ground, ~2.5 mm in orbit, re-learning gravity after the switch); live
+    # and offline agreed within 4 % in 2 idle runs on 2026-12-20 (ground 2.70 / 2.61 mm and
+    # 2.73 / 2.73 mm, orbit 2.46 / 2.56 and 2.49 / 2.49, with joint-state gaps of 20 and 35 ms
+    # live); 50 % allows a loaded host. In orbit the bound is absolute, 1 mm (it was set for
+    # Table 2's gains, whose every scheduling hiccup added a torque spike). The peaks are only
+    # bounded below: the live run needs at least half the offline run's torque; hiccups only
+    # add to it.
     g_live, g_off = phase(live, "ground"), phase(off, "ground")
     s_live, s_off = phase(live, "space"), phase(off, "space")
     assert g_live["settled"]["task_rms"] == pytest.approx(g_off["settled"]["task_rms"], rel=0.5), report

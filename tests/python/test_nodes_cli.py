@@ -42,7 +42,7 @@ def test_node_rename(launch, peer):
     peer.watch_diagnostics()
     launch.controller({"diagnostics_period": 0.1}, remaps={"__node": "other_name"})
     pc = ParamClient(peer, "other_name")
-    assert pc.get1("controller") == "farc"
+    assert pc.get1("controller") == "farc-learning"
     assert ("other_name", "/") in peer.node.get_node_names_and_namespaces()
     svcs = services_of(peer)
     assert "/other_name/get_parameters" in svcs and "/other_name/set_parameters" in svcs
@@ -62,7 +62,7 @@ def test_namespace(launch, peer):
     launch.controller(nodes.LIMITED, remaps={"__ns": "/robot"})
     c = ParamClient(peer, "/robot/farc_controller")
     p = ParamClient(peer, "/robot/plant_sim")
-    assert c.get1("controller") == "farc" and p.get1("gravity_mode") == "ground"
+    assert c.get1("controller") == "farc-learning" and p.get1("gravity_mode") == "ground"
     names = peer.node.get_node_names_and_namespaces()
     assert ("farc_controller", "/robot") in names and ("plant_sim", "/robot") in names, names
     svcs = services_of(peer)

@@ -84,7 +84,7 @@ def test_controller_list_get_describe(launch, peer):
     assert descs["farc.alpha"].type == ParameterType.PARAMETER_DOUBLE_ARRAY
     assert descs["controller"].additional_constraints, "controller: the allowed values are not described"
     assert pc.get("controller", "rate_hz", "joints", "farc.beta", "farc.alpha", "farc.lambda_u", "no_such_parameter") == [
-        "farc", 1000, ["joint1", "joint2"], 500.0, [500.0, 500.0], 4.5, None,
+        "farc-learning", 1000, ["joint1", "joint2"], 500.0, [500.0, 500.0], 4.5, None,
     ]
 
 

@@ -100,7 +100,7 @@ enum Command {
         /// Switch time for `--model switch` [s], before `--duration`.
         #[arg(long, default_value_t = 5.0, value_parser = positive, allow_hyphen_values = true)]
         switch_at: f64,
-        #[arg(long, value_enum, default_value = "farc")]
+        #[arg(long, value_enum, default_value = "farc-learning")]
         controller: Named,
         /// Simulated time [s].
         #[arg(long, default_value_t = 10.0, value_parser = positive, allow_hyphen_values = true)]
@@ -161,7 +161,7 @@ enum Command {
     /// memory does not grow with the duration). Seeds run in parallel (--jobs), printed in
     /// the order given.
     Soak {
-        #[arg(long, value_enum, default_value = "farc")]
+        #[arg(long, value_enum, default_value = "farc-learning")]
         controller: Named,
         #[arg(long, value_enum, default_value = "ground")]
         model: Model,

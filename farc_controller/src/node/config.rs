@@ -14,12 +14,12 @@ use ros2_client::ParameterValue as V;
 /// Which law drives the arm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ControllerKind {
-    /// The default FARC variant, bounded by construction (`Robustness::bounded`).
+    /// FARC with Table 2's gains, bounded by construction (`Robustness::bounded`).
     Farc,
     /// FARC exactly as printed (Eqs. 29-34, Table 2's epsilon = 0.001, no projections);
     /// the other `farc.*` gains apply.
     FarcPrinted,
-    /// The learning variant (`FarcParams::learning_for` the node's trajectory: composite
+    /// The default: the learning variant (`FarcParams::learning_for` the node's trajectory: composite
     /// adaptation, W_hat kept positive definite, beta Lambda = 2000); the `farc.*` and
     /// `fuzzy.*` parameters do not apply.
     FarcLearning,
@@ -85,8 +85,8 @@ pub fn declarations() -> Vec<ParamDecl> {
     let c = Circle::default();
     let big = 1e9;
     vec![
-        ParamDecl::new("controller", s("farc"), "Control law: farc (fuzzy adaptive robust, the default variant: bounded by construction), farc-printed (Eqs. 29-34 exactly as printed, Table 2's epsilon = 0.001, no projections; farc.delta_min, eps_hat_max, theta_max, theta_leakage, freeze_when_saturated and epsilon do not apply), farc-learning (composite adaptation on the prediction error, W_hat kept positive definite, fuzzy sets over the trajectory's range, beta Lambda = 2000 N m/rad: docs/paper-notes.md, L1-L9; the farc.* and fuzzy.* parameters do not apply) or pd (the paper's PD baseline).")
-            .constraints("one of: farc, farc-printed, farc-learning, pd"),
+        ParamDecl::new("controller", s("farc-learning"), "Control law: farc-learning (the default: composite adaptation on the prediction error, W_hat kept positive definite, fuzzy sets over the trajectory's range, beta Lambda = 2000 N m/rad: docs/paper-notes.md, L1-L11; the farc.* and fuzzy.* parameters do not apply), farc (fuzzy adaptive robust with Table 2's gains, bounded by construction; beta Lambda = 25 000 N m/rad chatters at the torque limit after the thread stalls of a machine without real-time scheduling, L11), farc-printed (Eqs. 29-34 exactly as printed, Table 2's epsilon = 0.001, no projections; farc.delta_min, eps_hat_max, theta_max, theta_leakage, freeze_when_saturated and epsilon do not apply) or pd (the paper's PD baseline).")
+            .constraints("one of: farc-learning, farc, farc-printed, pd"),
         ParamDecl::new(
             "gravity_mode",
             s("ground"),
@@ -355,7 +355,7 @@ impl Config {
             "pd" => ControllerKind::Pd,
             other => {
                 return Err(format!(
-                    "controller must be 'farc', 'farc-printed', 'farc-learning' or 'pd', got '{other}'"
+                    "controller must be 'farc-learning', 'farc', 'farc-printed' or 'pd', got '{other}'"
                 ));
             }
         };
@@ -539,14 +539,23 @@ mod tests {
     }
 
     #[test]
-    fn defaults_are_the_paper_setting_with_the_default_variant() {
+    fn defaults_are_the_learning_variant_on_the_paper_circle() {
         let c = Config::from_source(&store(vec![])).unwrap();
+        assert_eq!(c.controller, ControllerKind::FarcLearning);
+        assert_eq!(c.trajectory, TrajectoryConfig::default());
+        let mut expected = FarcParams::learning_for(&c.trajectory);
+        expected.torque_limit = vec![200.0, 200.0];
+        assert_eq!(c.farc, expected);
+        assert_eq!(c.rate_hz, 1000);
+    }
+
+    #[test]
+    fn farc_is_table_2_bounded_by_construction() {
+        let c = Config::from_source(&store(vec![("controller".into(), s("farc"))])).unwrap();
+        assert_eq!(c.controller, ControllerKind::Farc);
         let mut expected = FarcParams::paper(2);
         expected.torque_limit = vec![200.0, 200.0];
         assert_eq!(c.farc, expected);
-        assert_eq!(c.controller, ControllerKind::Farc);
-        assert_eq!(c.trajectory, TrajectoryConfig::default());
-        assert_eq!(c.rate_hz, 1000);
     }
 
     #[test]
