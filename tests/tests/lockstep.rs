@@ -71,8 +71,13 @@ fn lockstep_dds_loop_matches_the_offline_runner() {
         plant_sim::PAPER_CIRCLE_START_Q.to_vec(),
         plant_sim::PAPER_CIRCLE_START_QD.to_vec(),
     ));
-    // The node's default torque limit is 200 N m (not reached on this run).
-    let (summary, rows) = run(&sc, &Named::Farc.spec(Some(200.0))).unwrap();
+    // The node's default law (farc-learning, its fuzzy sets over the circle's range) and
+    // its default torque limit, 200 N m (not reached on this run).
+    let (summary, rows) = run(
+        &sc,
+        &Named::FarcLearning.spec_for_scenario(Some(200.0), &sc),
+    )
+    .unwrap();
     assert!(summary.diverged.is_none());
     assert_eq!(rows.len(), 2000);
 
