@@ -182,6 +182,9 @@ pub struct MetricsSummary {
     pub task_rms: f64,
     /// Max task-space error [m].
     pub task_max: f64,
+    /// Median task-space error [m]: the typical error, which a short disturbance of the
+    /// window (a stall of a live loop) moves little, where it moves the RMS and the max.
+    pub task_median: f64,
     /// RMS joint errors [rad].
     pub joint_rms: Vec<f64>,
     /// Max |joint error| [rad].
@@ -194,6 +197,7 @@ impl From<&Metrics> for MetricsSummary {
             samples: m.samples,
             task_rms: m.task_rms,
             task_max: m.task_max,
+            task_median: f64::NAN,
             joint_rms: m.joint_rms.clone(),
             joint_max: m.joint_max.clone(),
         }
@@ -750,7 +754,9 @@ pub fn analyse(path: &Path, opts: &Options) -> Result<Report, AnalysisError> {
         let window = |a: f64| {
             let mut acc = MetricsAcc::new(n, a, to);
             rows.iter().for_each(|r| acc.add(r));
-            acc.finish()
+            let mut summary = MetricsSummary::from(&acc.finish());
+            summary.task_median = task_median(&rows, a, to);
+            summary
         };
         let mut tau_peak = vec![0.0f64; n];
         for c in &d.commands {
@@ -765,8 +771,8 @@ pub fn analyse(path: &Path, opts: &Options) -> Result<Report, AnalysisError> {
             mode: mode.as_str().into(),
             from_s: from,
             to_s: to,
-            all: (&window(from)).into(),
-            settled: (&window(from + opts.skip_s)).into(),
+            all: window(from),
+            settled: window(from + opts.skip_s),
             tau_peak,
         });
     }
@@ -932,6 +938,26 @@ impl Report {
     }
 }
 
+/// Median of the task-space error norm over the rows in `[from, to)` (the window rule of
+/// [`MetricsAcc`]) [m]; NaN for an empty window.
+fn task_median(rows: &[Row], from: f64, to: f64) -> f64 {
+    let mut e: Vec<f64> = rows
+        .iter()
+        .filter(|r| r.t >= from - 1e-9 && r.t < to - 1e-9)
+        .map(Row::task_error)
+        .collect();
+    if e.is_empty() {
+        return f64::NAN;
+    }
+    e.sort_by(f64::total_cmp);
+    let k = e.len() / 2;
+    if e.len() % 2 == 1 {
+        e[k]
+    } else {
+        0.5 * (e[k - 1] + e[k])
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1019,6 +1045,43 @@ mod tests {
             (g - want).abs() <= 1e-6 * want.abs().max(1e-3),
             "{g} != {want}"
         );
+    }
+
+    #[test]
+    fn task_median_is_the_typical_error_which_a_short_burst_leaves_where_the_rms_is_not() {
+        let row = |t: f64, e: f64| Row {
+            t,
+            q: vec![0.0; 2],
+            qd: vec![0.0; 2],
+            q_ref: vec![0.0; 2],
+            qd_ref: vec![0.0; 2],
+            tau: vec![0.0; 2],
+            ee: [e, 0.0],
+            ee_ref: [0.0, 0.0],
+            base: [0.0; 3],
+            mode: Mode::Ground,
+            delta: 0.0,
+            s: 0.0,
+            adaptive_max: 0.0,
+            adaptive: AdaptiveNorms::default(),
+            analysis: None,
+        };
+        // 1 mm for 100 samples at 100 Hz, 5 of them (a 50 ms stall) at 50 mm.
+        let rows: Vec<Row> = (0..100)
+            .map(|k| {
+                row(
+                    k as f64 * 0.01,
+                    if (40..45).contains(&k) { 0.05 } else { 1e-3 },
+                )
+            })
+            .collect();
+        assert_eq!(task_median(&rows, 0.0, 1.0), 1e-3);
+        let rms = crate::metrics::metrics(&rows, 0.0, 1.0).task_rms;
+        assert!(rms > 10.0 * 1e-3, "{rms}");
+        // Half-open windows, as MetricsAcc's; even counts take the mean of the middle two.
+        assert_eq!(task_median(&rows, 0.40, 0.42), 0.05);
+        assert_eq!(task_median(&rows, 0.39, 0.41), 0.5 * (1e-3 + 0.05));
+        assert!(task_median(&rows, 2.0, 3.0).is_nan());
     }
 
     #[test]

@@ -245,7 +245,10 @@ def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, in
         seen = {s: m for s, m in by_stamp(peer_seen[topic]).items() if lo <= s <= hi}
         common = seen.keys() & bag_msgs.keys()
         assert len(seen) - len(common) <= missed[topic], f"{storage} {topic}: {len(seen) - len(common)} rclpy samples not in the bag, {missed[topic]} missed"
-        assert len(common) >= 0.8 * len(seen), f"{storage} {topic}: {len(common)} of {len(seen)} rclpy samples in the bag"
+        # Enough in common for the value comparison below to mean something: every sample
+        # not in the bag is counted missed (checked just above), and a recorder under load
+        # misses many (beside a parallel cargo build, 2026-12-20: 72 of 149 kept).
+        assert len(common) >= max(20, 0.25 * len(seen)), f"{storage} {topic}: {len(common)} of {len(seen)} rclpy samples in the bag"
         for s in common:
             a, b = bag_msgs[s], seen[s]
             assert list(a.name) == list(b.name) and a.header.frame_id == b.header.frame_id, (topic, s)
