@@ -211,7 +211,7 @@ GOOD_Q = [0.5, 0.9]
 
 def _counters(st) -> dict[str, int]:
     d = kv(st)
-    return {k: int(d[k]) for k in ("dropped_non_finite", "dropped_missing_joint", "dropped_bad_length", "states_accepted")}
+    return {k: int(d[k]) for k in ("dropped_non_finite", "dropped_missing_joint", "dropped_bad_length", "states_accepted", "periods")}
 
 
 @pytest.mark.timeout(90)
@@ -276,7 +276,12 @@ def test_bad_joint_states_are_dropped_counted_and_never_reach_the_torque(launch,
         sent = built.get(kind, 0) - sent0
         after = _counters(peer.wait_diagnostic(FQN, lambda d: True, 5, since=t1 + 0.15))
         window = drv.commands.between(t0 + 0.05, t1)
-        assert len(window) > 60, f"{kind}: the loop stalled ({len(window)} commands in 0.35 s, nominal 350)"
+        # The loop kept its rate: the controller's own count of periods (this peer, which
+        # also drives the 500 Hz states, receives fewer commands when the host is busy:
+        # 47 of 350 beside a parallel cargo build, 2026-12-20, while the loop ran on).
+        periods = after["periods"] - before["periods"]
+        assert periods > 0.5 * 1000 * (t1 - t0), f"{kind}: the loop stalled ({periods} periods in {t1 - t0:.2f} s at 1 kHz)"
+        assert len(window) >= 10, f"{kind}: {len(window)} commands received in 0.35 s (nominal 350)"
         assert all(v == 0.0 for m in window for v in m.data), f"{kind}: nonzero torque from a dropped state"
         grown = after[counter] - before[counter]
         print(f"[{kind}] sent {sent}, {counter} +{grown}")
