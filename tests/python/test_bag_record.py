@@ -221,7 +221,11 @@ def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, in
         hi = min(msgs[topic][-1][0], msgs[base][-1][0])
         n_topic = sum(lo <= t <= hi for t, _ in msgs[topic]) + missed.get(topic, 0)
         n_base = sum(lo <= t <= hi for t, _ in msgs[base]) + missed.get(base, 0)
-        assert 0.08 * n_base < n_topic < 0.12 * n_base, (topic, n_topic, base, n_base, missed, (hi - lo) / 1e9)
+        # 0.05-0.2: a decimation fault is 10x off (every period, every 100). The window is
+        # in receive times, and a recorder lagging behind the 1 kHz topic shifts the two
+        # topics' windows apart: beside a parallel cargo build (2026-12-20) 309 references
+        # for 4010 + 52 missed commands, 0.076.
+        assert 0.05 * n_base < n_topic < 0.2 * n_base, (topic, n_topic, base, n_base, missed, (hi - lo) / 1e9)
     # One publisher, one decimation: each reference has a tracking error with its stamp.
     # Compared over the stamps both readers were recording (the recorder's readers start and
     # stop tens of ms apart: comparing whole counts failed 2 of 13 runs, 2026-12-18).
