@@ -16,7 +16,7 @@ How each is measured, in the same run:
   baseline window just before it, plus 0.5 % (the loop loses a few samples without any
   reader on this machine: ``check_loop_untouched``);
 * no failed write: ``write_failures/<topic>`` of both nodes stay 0, and neither log has a
-  WARN or ERROR line (RustDDS logs each timed-out write as a warning). A write that fails
+  WARN or ERROR line from the baseline window on (RustDDS logs each timed-out write as a warning). A write that fails
   is given no sequence number (RustDDS numbers a sample when it admits it), so it leaves no
   gap at the receiver: the two counters together cover every sample the loop produced;
 * tracking unchanged: the RMS of ``/farc_controller/tracking_error`` over the reader's
@@ -161,6 +161,9 @@ def start_loop(launch, peer):
     peer.wait_diagnostic("/farc_controller", lambda k: k.get("state") == "ok", 20.0, what="the loop running")
     peer.spin_for(3.0)  # settle onto the circle
     start = loop_counts(peer, "/plant_sim", "/farc_controller", since=time.monotonic())
+    # The log lines so far belong to the start-up, before any reader (beside a parallel
+    # cargo build the plant once logged a 100 ms command timeout 4 s after its start).
+    start["log_lines"] = {node.kind: len(node.log().splitlines()) for node in (plant, ctrl)}
     return plant, ctrl, err, start
 
 
@@ -205,7 +208,8 @@ def check_loop_untouched(peer, err, start: dict, before: dict, baseline: tuple[f
     assert after["ctrl_write_failures"] == 0, after["ctrl_reasons"]
     assert after["plant_write_failures"] == 0, after["plant_reasons"]
     for node in logs:
-        bad = [line for line in node.log().splitlines() if " WARN " in line or " ERROR " in line]
+        lines = node.log().splitlines()[start["log_lines"][node.kind]:]
+        bad = [line for line in lines if " WARN " in line or " ERROR " in line]
         assert not bad, f"{node.kind} logged:\n" + "\n".join(bad[:10])
     base = rms_error(err, *baseline)
     during = rms_error(err, *window)
