@@ -389,9 +389,15 @@ def test_no_state_then_fresh_then_stale(launch, peer):
     assert 0.5 * timeout_s < t_zero - t_stop < timeout_s + 0.5, f"zero torque {t_zero - t_stop:.3f} s after the last state"
     print(f"\n[stale] zero torque {t_zero - t_stop:.3f} s after the last state (state_timeout {timeout_s} s)")
     n = drv.commands.count_since(t_zero)
+    d0 = kv(peer.wait_diagnostic(FQN, lambda d: True, 5, since=time.monotonic()))
     peer.spin_for(0.3)
+    d1 = kv(peer.wait_diagnostic(FQN, lambda d: d["state"] == "stale state", 5, since=time.monotonic()))
     after = drv.commands.since(t_zero)
-    assert len(after) - n > 120, "the loop stopped publishing with stale state"
+    # The loop's rate by its own period count; this peer receives fewer commands when the
+    # host is busy (27 in 0.3 s beside a parallel cargo build, 2026-12-20).
+    periods = int(d1["periods"]) - int(d0["periods"])
+    assert periods > 150, f"the loop stopped publishing with stale state ({periods} periods in >= 0.3 s)"
+    assert len(after) - n >= 10, "no command received with stale state"
     assert all(v == 0.0 for m in after for v in m.data)
     assert finite(drv.commands.msgs)
 

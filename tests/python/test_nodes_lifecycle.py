@@ -146,12 +146,22 @@ def test_nodes_survive_sigstop_and_sigcont(launch, peer):
         proc.send_signal(signal.SIGCONT)
         peer.spin_for(0.5)
     t_on = time.monotonic()
+    c0 = kv(peer.wait_diagnostic(CONTROLLER, lambda d: True, 5, since=t_on))
+    p0 = kv(peer.wait_diagnostic(PLANT, lambda d: True, 5, since=t_on))
+    t_on = time.monotonic()
     peer.spin_for(1.0)
     t_end = time.monotonic()
+    c1 = kv(peer.wait_diagnostic(CONTROLLER, lambda d: True, 5, since=t_end))
+    p1 = kv(peer.wait_diagnostic(PLANT, lambda d: True, 5, since=t_end))
     assert ctl.running() and plant.running(), (ctl.log_tail(), plant.log_tail())
-    # Rates as rclpy receives them on 2 loaded cores (nominal 1 kHz each).
+    # Both loops run at their rate again, by their own counts (nominal 1 kHz each, over at
+    # least the 1 s window); rclpy receives both streams (this peer receives fewer when the
+    # host is busy: 458 commands and 387 states in 1 s beside a parallel cargo build).
+    periods = int(c1["periods"]) - int(c0["periods"])
+    published = int(p1["states_published"]) - int(p0["states_published"])
     n_cmds, n_states = len(cmds.between(t_on, t_end)), len(states.between(t_on, t_end))
-    assert n_cmds > 400 and n_states > 400, f"after stop/continue: {n_cmds} commands, {n_states} states in 1 s"
+    assert periods > 500 and published > 500, f"after stop/continue: {periods} controller periods, {published} plant states"
+    assert n_cmds > 50 and n_states > 50, f"after stop/continue: {n_cmds} commands, {n_states} states received in 1 s"
     peer.wait_diagnostic(PLANT, lambda d: d["applying_zero_torque"] == "false", 5, since=t_end, what="the plant applying commands after stop/continue")
     for proc in (ctl, plant):
         assert "poll failed" not in proc.log() and "Failed in waiting of poll" not in proc.log(), proc.log_tail()
