@@ -120,7 +120,9 @@ def test_farc_torque_follows_the_offset_joint_by_name(launch, peer):
     a = _farc_torques(launch, peer, "joint1")
     b = _farc_torques(launch, peer, "joint2")
     for run, (hot, cold) in (("joint1 offset", (a, 0)), ("joint2 offset", (b, 1))):
-        assert len(hot) > 200, f"{run}: only {len(hot)} commands in 0.5 s"
+        # > 10 % of the nominal 500 as rclpy receives them (this peer got 9-46 % of the
+        # nominal beside a parallel cargo build, 2026-12-20; a stopped loop gives 0).
+        assert len(hot) > 50, f"{run}: only {len(hot)} commands in 0.5 s"
         assert all(len(t) == 2 for t in hot)
         other = 1 - cold
         assert max(abs(t[other]) for t in hot) < 1e-9, f"{run}: torque on the joint without error {hot[-1]}"
@@ -292,6 +294,7 @@ def test_bad_joint_states_are_dropped_counted_and_never_reach_the_torque(launch,
             assert after[other] == before[other], f"{kind}: {other} changed {before} -> {after}"
         assert after["states_accepted"] == before["states_accepted"] == 0, f"{kind}: {after}"
     before = _counters(peer.diagnostics(FQN)[-1][1])
+    mixed0 = built.get("mixed", 0)
     mode["kind"] = "mixed"
     drv.wait_commands(lambda m: any(abs(v) > 1e-3 for v in m.data), 5, "torques from the valid states")
     t0 = time.monotonic()
@@ -299,9 +302,14 @@ def test_bad_joint_states_are_dropped_counted_and_never_reach_the_torque(launch,
     t1 = drv.stop()
     after = _counters(peer.wait_diagnostic(FQN, lambda d: True, 5, since=time.monotonic() + 0.15))
     mixed = drv.commands.between(t0, t1)
-    assert len(mixed) > 100 and finite(mixed)
+    assert len(mixed) > 50 and finite(mixed)  # > 10 % of the nominal 500 as rclpy receives them
     assert sum(1 for m in mixed if any(v != 0.0 for v in m.data)) > 0.9 * len(mixed), "valid states interleaved with NaN ones must keep the torque on"
-    assert after["dropped_non_finite"] > before["dropped_non_finite"] + 50
+    # Every other state built in this phase is NaN: the controller dropped at least a
+    # quarter of those (a busy host starves this 500 Hz driver and the depth-1 reader) and
+    # never more than were sent.
+    nan_sent = (built.get("mixed", 0) - mixed0) // 2
+    nan_dropped = after["dropped_non_finite"] - before["dropped_non_finite"]
+    assert nan_sent > 50 and 0.25 * nan_sent <= nan_dropped <= nan_sent + 1, (nan_sent, nan_dropped)
     assert after["states_accepted"] > 50
     assert finite(drv.commands.msgs), "a non-finite torque was published"
 

@@ -73,8 +73,10 @@ def test_restart_controller_under_running_plant(launch, peer):
     peer.wait_diagnostic(PLANT, lambda d: d["applying_zero_torque"] == "false", 10, since=t_restart, what="the plant applying the new controller's commands")
     t_on = time.monotonic()
     peer.spin_for(1.0)
+    # rclpy's receive counts: > 10 % of nominal. This peer received 9-46 %
+    # of the nominal 1 kHz beside a parallel cargo build (2026-12-20); a stopped loop gives 0.
     window = cmds.between(t_on, time.monotonic())
-    assert len(window) > 400, f"{len(window)} commands in 1 s after the restart (nominal 1000)"
+    assert len(window) > 100, f"{len(window)} commands in 1 s after the restart (nominal 1000)"
     assert all(nonzero(m) for m in window[-100:])
 
     def settled():
@@ -111,7 +113,8 @@ def test_restart_plant_under_running_controller(launch, peer):
     first_zero = next((i for i, m in enumerate(after_stop) if not nonzero(m)), None)
     assert first_zero is not None, "no zero torque after the plant stopped"
     gap = after_stop[first_zero:]
-    assert len(gap) > 120 and not any(nonzero(m) for m in gap), "the controller must publish zeros without a plant"
+    # > 10 % of the nominal 300 as rclpy receives them (9-46 % under a parallel cargo build).
+    assert len(gap) > 30 and not any(nonzero(m) for m in gap), "the controller must publish zeros without a plant"
     t_restart = time.monotonic()
     launch.plant(FAST_DIAG)
     peer.wait_diagnostic(CONTROLLER, lambda d: d["state"] == "ok", 10, since=t_restart)
@@ -120,9 +123,9 @@ def test_restart_plant_under_running_controller(launch, peer):
     peer.spin_for(1.0)
     t_end = time.monotonic()
     window = cmds.between(t_on, t_end)
-    # Rates as rclpy receives them on 2 loaded cores (nominal 1 kHz each).
-    assert len(window) > 400 and sum(map(nonzero, window)) > 0.95 * len(window)
-    assert len(states.between(t_on, t_end)) > 400
+    # Rates as rclpy receives them (nominal 1 kHz each): > 10 %, as above.
+    assert len(window) > 100 and sum(map(nonzero, window)) > 0.95 * len(window)
+    assert len(states.between(t_on, t_end)) > 100
     d = kv(peer.wait_diagnostic(CONTROLLER, lambda d: True, 5, since=t_end))
     assert d["step_failures"] == "0" and d["state"] == "ok", d
 
