@@ -1050,21 +1050,8 @@ mod tests {
     #[test]
     fn task_median_is_the_typical_error_which_a_short_burst_leaves_where_the_rms_is_not() {
         let row = |t: f64, e: f64| Row {
-            t,
-            q: vec![0.0; 2],
-            qd: vec![0.0; 2],
-            q_ref: vec![0.0; 2],
-            qd_ref: vec![0.0; 2],
-            tau: vec![0.0; 2],
             ee: [e, 0.0],
-            ee_ref: [0.0, 0.0],
-            base: [0.0; 3],
-            mode: Mode::Ground,
-            delta: 0.0,
-            s: 0.0,
-            adaptive_max: 0.0,
-            adaptive: AdaptiveNorms::default(),
-            analysis: None,
+            ..Row::at_rest(t)
         };
         // 1 mm for 100 samples at 100 Hz, 5 of them (a 50 ms stall) at 50 mm.
         let rows: Vec<Row> = (0..100)

@@ -20,8 +20,9 @@ pub enum Named {
     Farc,
     /// FARC exactly as printed with Table 2 (eps = 0.001, no projections).
     FarcPrinted,
-    /// The bounded variant's predecessor (the default before issue 14): eps = 0.1 and clips (delta >= 1e-3,
-    /// eps_hat <= 10, |theta_i| <= 1e3), anti-windup on theta only. For comparison.
+    /// The bounded variant's predecessor (the default before issue 14): eps = 0.1 and
+    /// clips (delta >= 1e-3, eps_hat <= 10, |theta_i| <= 1e3), anti-windup on theta only.
+    /// For comparison.
     FarcClipped,
     /// The learning variant: composite adaptation (prediction error and tracking error),
     /// W_hat kept symmetric positive definite, a partition of the whole joint range, and

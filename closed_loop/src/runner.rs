@@ -882,13 +882,13 @@ impl DecimatedRows {
     }
 }
 
+/// Test rows: built field by field only here.
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn row_at(k: usize) -> Row {
+impl Row {
+    /// A 2-joint row at time `t` [s] with every other field zero, on the ground.
+    pub(crate) fn at_rest(t: f64) -> Row {
         Row {
-            t: k as f64 * 1e-3,
+            t,
             q: vec![0.0; 2],
             qd: vec![0.0; 2],
             q_ref: vec![0.0; 2],
@@ -904,6 +904,15 @@ mod tests {
             adaptive: AdaptiveNorms::default(),
             analysis: None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row_at(k: usize) -> Row {
+        Row::at_rest(k as f64 * 1e-3)
     }
 
     #[test]

@@ -186,8 +186,12 @@ fn streamed_run_csv_is_byte_identical_to_writing_the_collected_rows() {
         qd_std: 1e-3,
         seed: 5,
     });
-    // No --controller: the CLI's default.
-    let (_, rows) = run(&sc, &Named::FarcLearning.spec_for(Some(200.0), &sc.arm)).unwrap();
+    // No --controller: the CLI's default, as `run` builds it.
+    let (_, rows) = run(
+        &sc,
+        &Named::FarcLearning.spec_for_scenario(Some(200.0), &sc),
+    )
+    .unwrap();
     assert_eq!(rows.len(), 2000);
     let mut w = CsvWriter::new(Vec::new(), 2).unwrap();
     rows.iter().for_each(|r| w.write(r).unwrap());

@@ -19,9 +19,9 @@ pub enum ControllerKind {
     /// FARC exactly as printed (Eqs. 29-34, Table 2's epsilon = 0.001, no projections);
     /// the other `farc.*` gains apply.
     FarcPrinted,
-    /// The default: the learning variant (`FarcParams::learning_for` the node's trajectory: composite
-    /// adaptation, W_hat kept positive definite, beta Lambda = 2000); the `farc.*` and
-    /// `fuzzy.*` parameters do not apply.
+    /// The default: the learning variant (`FarcParams::learning_for` the node's
+    /// trajectory: composite adaptation, W_hat kept positive definite, beta Lambda =
+    /// 2000); the `farc.*` and `fuzzy.*` parameters do not apply.
     FarcLearning,
     Pd,
 }
