@@ -4,7 +4,8 @@
 //!
 //! `cargo run --release -p closed_loop --example learning_rates -- [--gamma G] [--lt L]
 //!  [--seed S] [--noise SCALE] [--orbit] [--fig8] [--heavy] [--qsets K] [--qdsets K] [--wps W]
-//!  [--freeze T] [--dur T]`
+//!  [--freeze T] [--dur T]
+//!  [--anneal [--gf G] [--ta T] [--kappa K] [--ts T] [--tl T]]`
 //!
 //! `--gamma`: composite gain γ (1/s); `--lt`: the tracking-error rates λ_u = λ_w (`--lw`
 //! sets λ_w alone); `--qsets`/`--qdsets`/`--wps`: sets per angle / per rate and width per
@@ -72,6 +73,15 @@ fn main() -> anyhow::Result<()> {
     if let Some(c) = p.composite.as_mut() {
         c.gain = get("--gamma", c.gain);
         c.filter_bandwidth = get("--a", c.filter_bandwidth);
+        if args.iter().any(|a| a == "--anneal") {
+            c.schedule = Some(farc_controller::composite::GainSchedule {
+                final_gain: get("--gf", 20.0),
+                anneal_time: get("--ta", 10.0),
+                reset_ratio: get("--kappa", 4.0),
+                short_time: get("--ts", 0.5),
+                long_time: get("--tl", 20.0),
+            });
+        }
     }
     p.alpha = vec![get("--alpha", p.alpha[0]); 2];
     p.beta = get("--beta", p.beta);

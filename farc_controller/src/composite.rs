@@ -35,6 +35,16 @@
 //! function; and because `xi` are convex weights, `W_hat(x) = sum_k xi_k W_k` is in the
 //! same set for every `x`: it is always invertible, `||W_hat^-1|| <= 1 / w_min`.
 //!
+//! (L12, optional, `CompositeParams::schedule`) The gain annealed from `gamma` to a final
+//! gain `gamma_f` with a time constant `T_a`, and back to `gamma` while the mean of the
+//! normalized squared prediction error over `T_short` is `kappa` times its mean over
+//! `T_long`: fast where the model is new or wrong, slow where it holds (paper-notes L12).
+//!
+//! (L12, optional, `CompositeParams::schedule`) The gain annealed from `gamma` to a final
+//! gain `gamma_f` with a time constant `T_a`, and back to `gamma` while the mean of the
+//! normalized squared prediction error over `T_short` is `kappa` times its mean over
+//! `T_long`: fast where the model is new or wrong, slow where it holds (paper-notes L12).
+//!
 //! Nothing here allocates after construction.
 
 use nalgebra::{DMatrix, Matrix2, Matrix3};
@@ -57,6 +67,74 @@ pub struct CompositeParams {
     pub torque_scale: f64,
     /// Outlier threshold `eps_out` on `|eps_i|` [rad/s^2], > 0 (`inf` = none), Eq. (L3).
     pub outlier_threshold: f64,
+    /// The gain annealed from `gain` to a final gain, and back to `gain` while the
+    /// prediction error says the arm changed (Eq. L12). `None`: `gain` throughout.
+    #[serde(default)]
+    pub schedule: Option<GainSchedule>,
+}
+
+/// Eq. (L12): `gamma(s) = gamma_f + (gamma - gamma_f) exp(-s / T_a)`, with `s` the time
+/// since the last reset; `s` is reset to 0 while the normalized prediction error's mean
+/// over `T_short` exceeds `kappa` times its mean over `T_long` (both exponential).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainSchedule {
+    /// `gamma_f` [1/s], in `[0, gain]`.
+    pub final_gain: f64,
+    /// `T_a` [s], > 0.
+    pub anneal_time: f64,
+    /// `kappa`, > 1.
+    pub reset_ratio: f64,
+    /// `T_short` [s], > 0.
+    pub short_time: f64,
+    /// `T_long` [s], > `T_short`.
+    pub long_time: f64,
+}
+
+impl GainSchedule {
+    fn validate(&self, gain: f64) -> Result<(), ConfigError> {
+        let bad = |name: &str, why: String| {
+            Err(ConfigError::invalid(
+                format!("composite.schedule.{name}"),
+                why,
+            ))
+        };
+        if !(self.final_gain >= 0.0 && self.final_gain <= gain) {
+            return bad(
+                "final_gain",
+                format!("must be in [0, gain = {gain}], got {}", self.final_gain),
+            );
+        }
+        for (name, v) in [
+            ("anneal_time", self.anneal_time),
+            ("short_time", self.short_time),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(name, format!("must be finite and > 0, got {v}"));
+            }
+        }
+        if !(self.reset_ratio.is_finite() && self.reset_ratio > 1.0) {
+            return bad(
+                "reset_ratio",
+                format!("must be finite and > 1, got {}", self.reset_ratio),
+            );
+        }
+        if !(self.long_time.is_finite() && self.long_time > self.short_time) {
+            return bad(
+                "long_time",
+                format!(
+                    "must be finite and > short_time = {}, got {}",
+                    self.short_time, self.long_time
+                ),
+            );
+        }
+        Ok(())
+    }
+
+    /// `gamma(s)` for a base gain `gain`.
+    pub fn gain_at(&self, gain: f64, s: f64) -> f64 {
+        self.final_gain + (gain - self.final_gain) * (-s / self.anneal_time).exp()
+    }
 }
 
 impl CompositeParams {
@@ -79,6 +157,9 @@ impl CompositeParams {
                 "composite.gain",
                 format!("must be finite and >= 0, got {}", self.gain),
             ));
+        }
+        if let Some(g) = &self.schedule {
+            g.validate(self.gain)?;
         }
         Ok(())
     }
@@ -211,6 +292,16 @@ pub struct CompositeState {
     fresh: bool,
     /// Outlier samples since construction.
     pub outliers: u64,
+    /// The schedule of Eq. (L12): time since the last reset [s].
+    pub anneal_clock: f64,
+    /// Means of the normalized squared prediction error over `T_short`, `T_long`
+    /// (negative: not started).
+    pub err_short: f64,
+    pub err_long: f64,
+    /// The gain of the last update [1/s].
+    pub gain: f64,
+    /// Periods in which the schedule reset its clock.
+    pub gain_resets: u64,
 }
 
 impl CompositeState {
@@ -227,6 +318,11 @@ impl CompositeState {
             outlier: false,
             fresh: true,
             outliers: 0,
+            anneal_clock: 0.0,
+            err_short: -1.0,
+            err_long: -1.0,
+            gain: 0.0,
+            gain_resets: 0,
         }
     }
 
@@ -235,6 +331,9 @@ impl CompositeState {
     pub fn reset(&mut self) {
         self.started = false;
         self.outlier = false;
+        self.anneal_clock = 0.0;
+        self.err_short = -1.0;
+        self.err_long = -1.0;
         for v in [
             &mut self.phi_u,
             &mut self.phi_w,
@@ -312,7 +411,7 @@ impl CompositeState {
 
     /// Eq. (L4): the normalized-gradient step on `theta` over `dt`.
     pub fn update(
-        &self,
+        &mut self,
         p: &CompositeParams,
         dt: f64,
         theta_u: &mut DMatrix<f64>,
@@ -328,7 +427,28 @@ impl CompositeState {
         let norm = 1.0
             + self.phi_u.iter().map(|v| v * v).sum::<f64>()
             + self.phi_w.iter().map(|v| v * v).sum::<f64>() / s2;
-        let g = (p.gain * dt).min(1.0) / norm;
+        let gain = match &p.schedule {
+            None => p.gain,
+            Some(sc) => {
+                let e2 = self.eps.iter().map(|v| v * v).sum::<f64>() / norm;
+                if self.err_short < 0.0 {
+                    self.err_short = e2;
+                    self.err_long = e2;
+                } else {
+                    self.err_short += (dt / sc.short_time).min(1.0) * (e2 - self.err_short);
+                    self.err_long += (dt / sc.long_time).min(1.0) * (e2 - self.err_long);
+                }
+                if self.err_short > sc.reset_ratio * self.err_long {
+                    self.anneal_clock = 0.0;
+                    self.gain_resets += 1;
+                } else {
+                    self.anneal_clock += dt;
+                }
+                sc.gain_at(p.gain, self.anneal_clock)
+            }
+        };
+        self.gain = gain;
+        let g = (gain * dt).min(1.0) / norm;
         for i in 0..n {
             let gu = g * self.eps[i];
             for k in 0..m_u {
@@ -470,6 +590,7 @@ mod tests {
             gain: 10.0,
             torque_scale: 5.0,
             outlier_threshold: f64::INFINITY,
+            schedule: None,
         };
         let (u, w, dt) = (-3.0, 0.5, 1e-3);
         let mut th_u = DMatrix::zeros(1, 1);
@@ -491,6 +612,116 @@ mod tests {
         assert!(s.eps[0].abs() < 1e-2, "eps {}", s.eps[0]);
     }
 
+    fn schedule() -> GainSchedule {
+        GainSchedule {
+            final_gain: 2.0,
+            anneal_time: 5.0,
+            reset_ratio: 4.0,
+            short_time: 0.5,
+            long_time: 20.0,
+        }
+    }
+
+    /// Drive the scalar plant `qdd = u + w tau` for `secs` with the schedule on; returns
+    /// the gain of the last update.
+    fn drive(
+        p: &CompositeParams,
+        s: &mut CompositeState,
+        th: (&mut DMatrix<f64>, &mut DMatrix<f64>),
+        u: f64,
+        secs: f64,
+        qd: &mut f64,
+    ) -> f64 {
+        let dt = 1e-3;
+        for k in 0..(secs / dt) as usize {
+            let t = k as f64 * dt;
+            let tau = 4.0 + 3.0 * (2.0 * t).sin() + (7.3 * t).cos();
+            s.measure(p, &[*qd], dt, th.0, th.1);
+            s.update(p, dt, th.0, th.1);
+            s.advance_regressors(p, dt, &[1.0], &[1.0], &[tau]);
+            *qd += (u + 0.5 * tau) * dt;
+        }
+        s.gain
+    }
+
+    /// Eq. (L12): on a plant that does not change, the gain decays from `gamma` to
+    /// `gamma_f` with the time constant `T_a`; a step in the plant (`u` jumps) raises the
+    /// short mean of the prediction error above `kappa` times the long one and the gain
+    /// goes back to `gamma`, then anneals again as the model re-learns.
+    #[test]
+    fn gain_anneals_on_a_steady_plant_and_resets_when_the_plant_changes() {
+        let p = CompositeParams {
+            filter_bandwidth: 20.0,
+            gain: 10.0,
+            torque_scale: 5.0,
+            outlier_threshold: f64::INFINITY,
+            schedule: Some(schedule()),
+        };
+        let mut th_u = DMatrix::zeros(1, 1);
+        let mut th_w = DMatrix::from_element(1, 1, 0.1);
+        let mut s = CompositeState::new(1, 1, 1);
+        let mut qd = 0.0;
+        let g = drive(&p, &mut s, (&mut th_u, &mut th_w), -3.0, 30.0, &mut qd);
+        // Not reset since the start-up transient: within 5 % of gain_at(clock).
+        let sc = schedule();
+        assert!(g < 2.0 + 8.0 * (-3.0f64).exp(), "gain after 30 s: {g}");
+        assert!(
+            (g - sc.gain_at(10.0, s.anneal_clock)).abs() < 1e-12,
+            "gain {g}, clock {}",
+            s.anneal_clock
+        );
+        let resets = s.gain_resets;
+        // The plant changes: u -3 -> +3.
+        let g_after = drive(&p, &mut s, (&mut th_u, &mut th_w), 3.0, 0.5, &mut qd);
+        assert!(s.gain_resets > resets, "no reset after the step in u");
+        assert!(g_after > 5.0, "gain 0.5 s after the step: {g_after}");
+        // And it re-learns most of the step in u (6), then anneals again.
+        let g_late = drive(&p, &mut s, (&mut th_u, &mut th_w), 3.0, 40.0, &mut qd);
+        assert!((th_u[(0, 0)] - 3.0).abs() < 0.3, "u_hat {}", th_u[(0, 0)]);
+        assert!(g_late < 3.0, "gain 40 s after the step: {g_late}");
+    }
+
+    #[test]
+    fn gain_schedule_validation_names_the_field() {
+        let base = CompositeParams {
+            filter_bandwidth: 20.0,
+            gain: 10.0,
+            torque_scale: 5.0,
+            outlier_threshold: f64::INFINITY,
+            schedule: None,
+        };
+        let with = |f: fn(&mut GainSchedule)| {
+            let mut sc = schedule();
+            f(&mut sc);
+            let p = CompositeParams {
+                schedule: Some(sc),
+                ..base.clone()
+            };
+            p.validate().unwrap_err().name
+        };
+        assert_eq!(
+            with(|s| s.final_gain = 11.0),
+            "composite.schedule.final_gain"
+        );
+        assert_eq!(
+            with(|s| s.anneal_time = 0.0),
+            "composite.schedule.anneal_time"
+        );
+        assert_eq!(
+            with(|s| s.reset_ratio = 1.0),
+            "composite.schedule.reset_ratio"
+        );
+        assert_eq!(with(|s| s.long_time = 0.4), "composite.schedule.long_time");
+        assert!(
+            CompositeParams {
+                schedule: Some(schedule()),
+                ..base
+            }
+            .validate()
+            .is_ok()
+        );
+    }
+
     #[test]
     fn composite_gain_zero_measures_but_does_not_adapt() {
         let p = CompositeParams {
@@ -498,6 +729,7 @@ mod tests {
             gain: 0.0,
             torque_scale: 1.0,
             outlier_threshold: f64::INFINITY,
+            schedule: None,
         };
         let mut th_u = DMatrix::zeros(1, 1);
         let mut th_w = DMatrix::from_element(1, 1, 0.1);
@@ -526,6 +758,7 @@ mod tests {
             gain: 50.0,
             torque_scale: 1.0,
             outlier_threshold: f64::INFINITY,
+            schedule: None,
         };
         let mut th_u = DMatrix::zeros(1, 1);
         let mut th_w = DMatrix::from_element(1, 1, 0.0);
@@ -550,6 +783,7 @@ mod tests {
             gain: 50.0,
             torque_scale: 1.0,
             outlier_threshold: 10.0,
+            schedule: None,
         };
         let th_u = DMatrix::zeros(1, 1);
         let th_w = DMatrix::from_element(1, 1, 0.1);

@@ -431,6 +431,7 @@ impl FarcParams {
                 gain: LEARNING_COMPOSITE_GAIN,
                 torque_scale: LEARNING_TORQUE_SCALE,
                 outlier_threshold: LEARNING_OUTLIER_THRESHOLD,
+                schedule: None,
             }),
             ..Self::table2(n)
         }
