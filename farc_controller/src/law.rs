@@ -1466,4 +1466,60 @@ mod tests {
         p.robustness.delta_min = 2.0;
         assert_eq!(p.validate().unwrap_err().name, "delta_min");
     }
+
+    /// The unrolled kernels used for n = 2 and 3 (`dot_cols`, `update_cols` with R = n and
+    /// R = n^2) give bit for bit what the generic path (`dot_row`, `update_row`) gives, row by
+    /// row, with the box and the ball inactive, active, or both, with and without leakage.
+    fn kernels_match_the_generic_path<const R: usize>(seed: u64) {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let m = 49;
+        let th = DMatrix::from_fn(R, m, |_, _| rng.random_range(-3.0..3.0));
+        let xi: Vec<f64> = (0..m).map(|_| rng.random_range(0.0..0.2)).collect();
+        let fast = dot_cols::<R>(th.as_slice(), &xi);
+        for (r, f) in fast.iter().enumerate() {
+            assert_eq!(
+                f.to_bits(),
+                dot_row(&th, r, &xi).to_bits(),
+                "dot, R = {R}, row {r}"
+            );
+        }
+        let gain: [f64; R] = std::array::from_fn(|_| rng.random_range(-5.0..5.0));
+        let bounds = [
+            (f64::INFINITY, f64::INFINITY),
+            (f64::INFINITY, 1.0),
+            (4.0, f64::INFINITY),
+            (4.0, 1.0),
+        ];
+        let mut box_active = false;
+        let mut ball_active = false;
+        for (ball, boxed) in bounds {
+            for decay in [1.0, 0.99] {
+                let b = Bounds { ball, boxed };
+                let mut fast = th.clone();
+                update_cols::<R>(&mut fast, &xi, gain, decay, b);
+                let mut generic = th.clone();
+                for (r, g) in gain.iter().enumerate() {
+                    update_row(&mut generic, r, &xi, *g, decay, b);
+                }
+                for (k, (f, g)) in fast.iter().zip(generic.iter()).enumerate() {
+                    assert_eq!(f.to_bits(), g.to_bits(), "update, R = {R}, entry {k}");
+                }
+                box_active |= boxed.is_finite() && fast.iter().any(|v| v.abs() == boxed);
+                ball_active |=
+                    ball.is_finite() && (0..R).any(|r| (fast.row(r).norm() - ball).abs() < 1e-12);
+            }
+        }
+        assert!(box_active && ball_active, "the cases reach both bounds");
+    }
+
+    #[test]
+    fn unrolled_kernels_for_two_and_three_joints_equal_the_generic_path_bit_for_bit() {
+        for seed in 0..20 {
+            kernels_match_the_generic_path::<2>(seed);
+            kernels_match_the_generic_path::<4>(seed);
+            kernels_match_the_generic_path::<3>(seed);
+            kernels_match_the_generic_path::<9>(seed);
+        }
+    }
 }

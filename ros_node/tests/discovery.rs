@@ -667,9 +667,12 @@ fn off_announces_nothing_and_exchanges_no_data_with_a_localhost_node() {
 /// sharing one LOCALHOST `Context` do not hear each other unless `lo` can multicast (then the
 /// participant joins 239.255.0.1 on `lo` and they do). A node in another `Context` of the same
 /// process hears them either way. If the no-multicast case starts delivering, RustDDS has fixed
-/// this: update the docs of `ros_node::discovery`.
+/// this: update the docs of `ros_node::discovery`. Inside `tests/netns.sh` (`FARC_NETNS=1`)
+/// `lo` multicasts, so there the test checks the multicast case and asserts that it is the
+/// one it checks; the no-multicast case is checked only where `lo` cannot multicast.
 #[test]
-fn localhost_nodes_hear_each_other_across_contexts_but_not_within_one() {
+fn localhost_nodes_in_one_context_hear_each_other_only_if_lo_multicasts_and_always_across_contexts()
+{
     const DOMAIN: u16 = 79;
     let probe = bind_spdp_probe(DOMAIN);
     let shared = build_context(&localhost_cfg(DOMAIN)).unwrap();
@@ -678,6 +681,12 @@ fn localhost_nodes_hear_each_other_across_contexts_but_not_within_one() {
         .expect("SPDP of the shared context")
         .default_multicast
         .is_empty();
+    if std::env::var("FARC_NETNS").as_deref() == Ok("1") {
+        assert!(
+            multicast,
+            "tests/netns.sh enables multicast on lo, but the participant did not join a group"
+        );
+    }
     let other = build_context(&localhost_cfg(DOMAIN)).unwrap();
     let a = probe_node(&shared, "node_a");
     let b = probe_node(&shared, "node_b");
