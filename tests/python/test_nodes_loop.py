@@ -3,6 +3,8 @@
 1. The torques on ``/effort_controller/commands`` reach an rclpy subscriber with the
    default QoS (reliable) *and* with ``qos_profile_sensor_data`` (best effort), at about
    the control rate (1 kHz), two finite values each.
+2. With ``trigger:=state`` the loop tracks as it does with the timer (same run, same
+   window), steps nearly every state and never one twice, off the torque limit.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 import nodes
+from nodes import kv
 
 pytestmark = pytest.mark.usefixtures("loopback_discovery")
 
@@ -48,3 +51,74 @@ def test_commands_echo_with_default_and_sensor_data_qos(launch, peer):
     assert len(js) > 300 and all(math.isfinite(p) for m in js for p in m.position)
     print(f"\n[rates] default {len(reliable.between(t0, t1)) / (t1 - t0):.0f}/s, "
           f"sensor_data {len(sensor.between(t0, t1)) / (t1 - t0):.0f}/s, joint_states {len(js) / (t1 - t0):.0f}/s")
+
+
+def _track(launch, peer, params: dict, settle_s: float, window_s: float) -> dict:
+    """Starts the plant and a controller with ``params``, waits ``settle_s`` after the
+    first tracking error, records for ``window_s``; returns what the window saw."""
+    commands = peer.record(Float64MultiArray, nodes.COMMANDS, 1000)
+    states = peer.record(JointState, nodes.JOINT_STATES, qos_profile_sensor_data)
+    errors = peer.record(JointState, nodes.TRACKING_ERROR, 100)
+    peer.watch_diagnostics()
+    launch.plant()
+    launch.controller(nodes.LIMITED | {"diagnostics_period": 0.5} | params)
+    peer.spin_until(lambda: len(errors) > 0, 20, "the closed loop's first tracking error")
+    peer.spin_for(settle_s)
+    d0 = kv(peer.diagnostics("/farc_controller")[-1][1])
+    t0 = time.monotonic()
+    peer.spin_for(window_s)
+    t1 = time.monotonic()
+    peer.spin_for(0.6)  # one diagnostics period past the window
+    d1 = kv(peer.diagnostics("/farc_controller")[-1][1])
+    cmd, err = commands.between(t0, t1), errors.between(t0, t1)
+    out = {
+        "commands": len(cmd),
+        "states": len(states.between(t0, t1)),
+        "at_limit": sum(any(abs(v) >= 200.0 - 1e-9 for v in m.data) for m in cmd) / max(1, len(cmd)),
+        "finite": all(math.isfinite(v) for m in cmd for v in m.data),
+        "rms_e": math.sqrt(sum(sum(v * v for v in m.position) for m in err) / max(1, len(err))),
+        "errors": len(err),
+        "d0": d0,
+        "d1": d1,
+    }
+    for rec in (commands, states, errors):
+        peer.unrecord(rec)
+    launch.shutdown()
+    return out
+
+
+@pytest.mark.timeout(120)
+def test_state_triggered_controller_steps_once_per_state_and_tracks_as_the_timer_does(launch, peer):
+    """``trigger:=state`` is a working control loop, not only a mode that starts: the same
+    plant and law, triggered by each joint state instead of the 1 kHz timer, tracks the
+    circle as well (RMS joint error over the same window at most 1.5x the timer loop's +
+    20 urad, measured in the same run), publishes one command per state stepped (its
+    ``periods`` grow by at most, and at least 99 % of, its ``states_accepted``), and stays
+    off the torque limit with finite torques.
+
+    Fails if the state trigger stepped on the wrong time base (a phantom error of
+    q_d's speed times a period), skipped states, or published twice per state."""
+    timer = _track(launch, peer, {}, settle_s=4.0, window_s=4.0)
+    state = _track(launch, peer, {"trigger": "state"}, settle_s=4.0, window_s=4.0)
+    report = (
+        f"\n[trigger] timer: RMS |e| {timer['rms_e'] * 1e6:.1f} urad over {timer['errors']} samples, "
+        f"{timer['commands']} commands / {timer['states']} states, at limit {timer['at_limit']:.2%}"
+        f"\n[trigger] state: RMS |e| {state['rms_e'] * 1e6:.1f} urad over {state['errors']} samples, "
+        f"{state['commands']} commands / {state['states']} states, at limit {state['at_limit']:.2%}"
+        f"\n[trigger] state diagnostics at the end: {state['d1']}"
+    )
+    print(report)
+    for name, r in (("timer", timer), ("state", state)):
+        assert r["finite"], f"{name}: a non-finite torque{report}"
+        assert r["errors"] > 0 and r["commands"] > 0, f"{name}: nothing recorded{report}"
+        assert r["at_limit"] < 0.01, f"{name}: {r['at_limit']:.2%} of commands at the limit{report}"
+    assert state["rms_e"] <= 1.5 * timer["rms_e"] + 20e-6, report
+    # At most one period per accepted state, and nearly every state stepped, counted by the
+    # controller itself over the window (the two counters come from the same status, so no
+    # DDS loss enters this comparison). Not exactly one: a state that arrives while the
+    # previous one is being stepped replaces it in the latest-wins buffer (3 of 4500 here).
+    d = lambda k: int(state["d1"][k]) - int(state["d0"][k])  # noqa: E731
+    assert 0.99 * d("states_accepted") <= d("periods") <= d("states_accepted"), (
+        f"periods +{d('periods')}, states_accepted +{d('states_accepted')}{report}"
+    )
+    assert d("step_failures") == 0 and d("state_samples_repeated") == 0, report
