@@ -132,7 +132,7 @@ fn case(
     (sc, spec)
 }
 
-/// (task RMS [m], periods at the limit, largest adaptive estimate) over `[1, duration)`.
+/// (task RMS \[m\], periods at the limit, largest adaptive estimate) over `[1, duration)`.
 fn measure(sc: &Scenario, spec: &ControllerSpec, stalls: Vec<Disturbance>) -> (f64, usize, f64) {
     let mut sc = sc.clone();
     sc.disturbances = stalls;

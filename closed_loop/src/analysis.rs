@@ -144,13 +144,13 @@ pub struct TopicStats {
     pub type_name: String,
     /// Messages.
     pub count: usize,
-    /// Mean rate over the topic's own span [Hz] (0 with fewer than 2 messages).
+    /// Mean rate over the topic's own span \[Hz\] (0 with fewer than 2 messages).
     pub rate_hz: f64,
-    /// Median interval between receive times [s].
+    /// Median interval between receive times \[s\].
     pub median_interval_s: f64,
-    /// Largest interval [s] and when it ended (analysis time [s]).
+    /// Largest interval \[s\] and when it ended (analysis time \[s\]).
     pub max_gap_s: f64,
-    /// End of the largest gap [s].
+    /// End of the largest gap \[s\].
     pub max_gap_at_s: f64,
     /// Intervals longer than twice the median.
     pub gaps_over_2x_median: usize,
@@ -161,9 +161,9 @@ pub struct TopicStats {
 pub struct PhaseMetrics {
     /// `ground` or `space` (or `unknown`).
     pub mode: String,
-    /// Phase start and end [s].
+    /// Phase start and end \[s\].
     pub from_s: f64,
-    /// Phase end [s].
+    /// Phase end \[s\].
     pub to_s: f64,
     /// Over the whole phase.
     pub all: MetricsSummary,
@@ -178,16 +178,16 @@ pub struct PhaseMetrics {
 pub struct MetricsSummary {
     /// Rows in the window.
     pub samples: usize,
-    /// RMS task-space error [m].
+    /// RMS task-space error \[m\].
     pub task_rms: f64,
-    /// Max task-space error [m].
+    /// Max task-space error \[m\].
     pub task_max: f64,
-    /// Median task-space error [m]: the typical error, which a short disturbance of the
+    /// Median task-space error \[m\]: the typical error, which a short disturbance of the
     /// window (a stall of a live loop) moves little, where it moves the RMS and the max.
     pub task_median: f64,
-    /// RMS joint errors [rad].
+    /// RMS joint errors \[rad\].
     pub joint_rms: Vec<f64>,
-    /// Max |joint error| [rad].
+    /// Max |joint error| \[rad\].
     pub joint_max: Vec<f64>,
 }
 
@@ -208,7 +208,7 @@ impl From<&Metrics> for MetricsSummary {
 /// prediction error (`None` where the key is absent or `n/a`).
 #[derive(Debug, Clone, Default, Serialize, PartialEq)]
 pub struct AdaptiveSample {
-    /// Analysis time [s].
+    /// Analysis time \[s\].
     pub t: f64,
     /// `delta`.
     pub delta: Option<f64>,
@@ -298,7 +298,7 @@ pub struct Report {
     pub storage: String,
     /// Joint names, in the order of the vectors.
     pub joints: Vec<String>,
-    /// Analysis time of the first and last row [s].
+    /// Analysis time of the first and last row \[s\].
     pub span_s: (f64, f64),
     /// Time of each ground/space switch and the mode switched to.
     pub switches: Vec<(f64, String)>,
@@ -346,7 +346,7 @@ struct Decoded {
     diagnostics: Vec<Timed<DiagnosticArray>>,
     events: Vec<Timed<ParameterEvent>>,
     log_times: BTreeMap<usize, Vec<u64>>,
-    /// Smallest receive time minus stamp of `/joint_states` [ns].
+    /// Smallest receive time minus stamp of `/joint_states` \[ns\].
     state_offset_ns: Option<i64>,
 }
 
@@ -939,7 +939,7 @@ impl Report {
 }
 
 /// Median of the task-space error norm over the rows in `[from, to)` (the window rule of
-/// [`MetricsAcc`]) [m]; NaN for an empty window.
+/// [`MetricsAcc`]) \[m\]; NaN for an empty window.
 fn task_median(rows: &[Row], from: f64, to: f64) -> f64 {
     let mut e: Vec<f64> = rows
         .iter()

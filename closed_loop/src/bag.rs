@@ -42,7 +42,7 @@ use crate::runner::{Row, Scenario};
 pub const MONITOR_EVERY: u64 = 10;
 /// Periods between odometry / end-effector samples (the plant's `aux_every`).
 pub const AUX_EVERY: u64 = 10;
-/// Period of `/diagnostics` [s] (both nodes' `diagnostics_period`).
+/// Period of `/diagnostics` \[s\] (both nodes' `diagnostics_period`).
 pub const DIAGNOSTICS_PERIOD_S: f64 = 1.0;
 
 /// The joint names of the nodes' defaults.

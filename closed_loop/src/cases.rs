@@ -205,7 +205,7 @@ pub fn for_joints(spec: ControllerSpec, n: usize) -> ControllerSpec {
 /// (task space, two-link inverse kinematics) for two joints; for other `n` a joint-space
 /// sinusoid, the figure-eight's on joints 1 and 2 ([`figure_eight`]: q1 = -1.0 + 0.5 sin t,
 /// q2 = 1.8 + 0.4 sin 2t) and on each further joint i (from 3) q_i = -0.8 + 0.3 sin(1.5 t +
-/// 0.5 i) [rad] (one joint: joint 1's).
+/// 0.5 i) \[rad\] (one joint: joint 1's).
 pub fn trajectory_for(n: usize) -> TrajectoryConfig {
     if n == 2 {
         return TrajectoryConfig::default();
@@ -304,7 +304,7 @@ impl DisturbanceCase {
         }
     }
 
-    /// Adds this disturbance to `sc` at `t_d` [s]; returns when it starts (0 for a moving
+    /// Adds this disturbance to `sc` at `t_d` \[s\]; returns when it starts (0 for a moving
     /// start, which is the initial state).
     pub fn apply(self, sc: &mut crate::runner::Scenario, t_d: f64) -> f64 {
         use crate::runner::Disturbance;

@@ -8,13 +8,13 @@ pub struct Metrics {
     pub from: f64,
     pub to: f64,
     pub samples: usize,
-    /// RMS of the task-space error norm [m].
+    /// RMS of the task-space error norm \[m\].
     pub task_rms: f64,
-    /// Max of the task-space error norm [m].
+    /// Max of the task-space error norm \[m\].
     pub task_max: f64,
-    /// RMS of each joint error [rad].
+    /// RMS of each joint error \[rad\].
     pub joint_rms: Vec<f64>,
-    /// Max |joint error| [rad].
+    /// Max |joint error| \[rad\].
     pub joint_max: Vec<f64>,
     /// Peak |tau| per joint [N m].
     pub tau_peak: Vec<f64>,

@@ -340,7 +340,7 @@ pub fn tracking_figure(path: &Path, title: &str, rows: &[Row]) -> Result<()> {
 /// Tracking errors of several runs (the paper's Fig. 7): e_x, e_y and each e_qi, one row
 /// each, all runs on common axes on the left and the first run alone at its own scale on the
 /// right (a PD's error in orbit is ~1000x FARC's: on common axes FARC's is a flat line).
-/// Dashed vertical lines mark `marks` (time [s], label: the switches to orbit).
+/// Dashed vertical lines mark `marks` (time \[s\], label: the switches to orbit).
 pub fn error_figure(
     path: &Path,
     title: &str,

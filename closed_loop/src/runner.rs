@@ -37,9 +37,9 @@ pub enum Schedule {
     Ground,
     /// Free-floating throughout, base starting at rest.
     Space,
-    /// Ground until `switch_at` [s], then free-floating (launch to orbit).
+    /// Ground until `switch_at` \[s\], then free-floating (launch to orbit).
     GroundThenSpace { switch_at: f64 },
-    /// Ground for `period` [s], then orbit for `period`, then ground again, ... (space to
+    /// Ground for `period` \[s\], then orbit for `period`, then ground again, ... (space to
     /// ground clamps the base where it is).
     Alternating { period: f64 },
 }
@@ -74,7 +74,7 @@ impl Schedule {
 /// Measurement noise: zero-mean Gaussian on what the controller sees.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Noise {
-    /// Standard deviation on each joint angle [rad].
+    /// Standard deviation on each joint angle \[rad\].
     pub q_std: f64,
     /// Standard deviation on each joint rate [rad/s].
     pub qd_std: f64,
@@ -85,17 +85,17 @@ pub struct Noise {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Disturbance {
-    /// A gap in the state stream over `[from, from + duration)` [s]: no new state; the
+    /// A gap in the state stream over `[from, from + duration)` \[s\]: no new state; the
     /// controller's latest sample is the measurement taken at `from` (as a node's input box
     /// holds its last sample), while the plant moves on.
     Hold { from: f64, duration: f64 },
-    /// The whole control loop stalls over `[from, from + duration)` [s] (the thread is not
+    /// The whole control loop stalls over `[from, from + duration)` \[s\] (the thread is not
     /// scheduled, or the virtual machine is paused): no period runs, the plant moves on
     /// under the last torque, and the first period after it still has only the sample from
     /// before the stall (the plant's next state is not in yet); the timer reports the
     /// periods it skipped.
     Stall { from: f64, duration: f64 },
-    /// The transport delivers every state `latency` [s] late over `[from, from + duration)`
+    /// The transport delivers every state `latency` \[s\] late over `[from, from + duration)`
     /// (a stalled writer thread or DDS path, while the plant and the controller run on): a
     /// period there gets the newest measurement taken at least `latency` before it, with
     /// that measurement's own stamp, or no new state if it was delivered already. The
@@ -107,7 +107,7 @@ pub enum Disturbance {
         latency: f64,
     },
     /// A burst of wildly wrong but finite states over `[from, from + duration)`: the
-    /// controller sees `q` uniform in `[-q_amp, q_amp]` [rad] and `qd` uniform in
+    /// controller sees `q` uniform in `[-q_amp, q_amp]` \[rad\] and `qd` uniform in
     /// `[-qd_amp, qd_amp]` [rad/s], independently every period (seeded, deterministic).
     Garbage {
         from: f64,
@@ -115,10 +115,10 @@ pub enum Disturbance {
         q_amp: f64,
         qd_amp: f64,
     },
-    /// The controller restarts at `at` [s]: a fresh law (initial adaptive state), and its
+    /// The controller restarts at `at` \[s\]: a fresh law (initial adaptive state), and its
     /// trajectory time starts again from 0, as a restarted node does.
     Restart { at: f64 },
-    /// From `at` [s] on, the law's adaptation is frozen (`Adaptation::Frozen`): the torque
+    /// From `at` \[s\] on, the law's adaptation is frozen (`Adaptation::Frozen`): the torque
     /// uses the model learned so far (to measure what the model carries). FARC only.
     FreezeAdaptation { at: f64 },
 }
@@ -214,14 +214,14 @@ impl ControllerSpec {
 /// One closed-loop experiment.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
-    /// Simulated time [s]. Paper: 10.
+    /// Simulated time \[s\]. Paper: 10.
     pub duration: f64,
-    /// Control rate [Hz]. Default 1000.
+    /// Control rate \[Hz\]. Default 1000.
     pub rate_hz: f64,
     /// RK4 sub-steps per control period. Default 1.
     pub substeps: u32,
     pub schedule: Schedule,
-    /// Added to `q_ref(0)` to get the initial joint angles [rad]; the initial rates are
+    /// Added to `q_ref(0)` to get the initial joint angles \[rad\]; the initial rates are
     /// `qd_ref(0)`. Zero = start on the reference (the paper's setting).
     pub initial_error: Vec<f64>,
     /// If set, the exact initial `(q, qd)` instead of `q_ref(0) + initial_error`,
@@ -283,9 +283,9 @@ pub struct Row {
     pub qd_ref: Vec<f64>,
     /// Torque applied over `[t, t + dt)` [N m].
     pub tau: Vec<f64>,
-    /// End effector in the arm's base frame [m].
+    /// End effector in the arm's base frame \[m\].
     pub ee: [f64; 2],
-    /// Its reference (forward kinematics of `q_ref`) [m].
+    /// Its reference (forward kinematics of `q_ref`) \[m\].
     pub ee_ref: [f64; 2],
     /// Base pose `[x0, y0, theta0]` in the inertial frame (constant on the ground).
     pub base: [f64; 3],
@@ -885,7 +885,7 @@ impl DecimatedRows {
 /// Test rows: built field by field only here.
 #[cfg(test)]
 impl Row {
-    /// A 2-joint row at time `t` [s] with every other field zero, on the ground.
+    /// A 2-joint row at time `t` \[s\] with every other field zero, on the ground.
     pub(crate) fn at_rest(t: f64) -> Row {
         Row {
             t,

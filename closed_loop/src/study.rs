@@ -259,7 +259,7 @@ fn row_text(label: &str, s: &RunSummary, m: &Metrics) -> String {
 }
 
 /// Section 1: the paper's cases.
-fn paper_cases_section(p: &mut Plan) {
+fn paper_cases_section(p: &mut Plan<'_>) {
     p.line("## 1. The paper's cases (start on the reference, no noise, no delay)\n");
     p.line(HEADER);
     for sched in [Schedule::Ground, Schedule::Space] {
@@ -300,7 +300,7 @@ fn paper_cases_section(p: &mut Plan) {
 }
 
 /// Section 2: initial error with a torque limit, and anti-windup.
-fn initial_error_section(p: &mut Plan) {
+fn initial_error_section(p: &mut Plan<'_>) {
     p.line("## 2. Start 0.1 rad off the reference on each joint\n");
     p.line(HEADER);
     for sched in [Schedule::Ground, Schedule::Space] {
@@ -365,7 +365,7 @@ fn study_noise(seed: u64) -> Option<Noise> {
 }
 
 /// Section 3: measurement noise.
-fn noise_section(p: &mut Plan) {
+fn noise_section(p: &mut Plan<'_>) {
     p.line("## 3. Measurement noise (σ_q = 1e-4 rad, σ_q̇ = 1e-3 rad/s), 60 s, five seeds\n");
     p.line(
         "| case | seed | task RMS [2, 60] s (mm) | task max (mm) | peak τ1 / τ2 (N·m) | max adaptive estimate | run |\n|---|---|---|---|---|---|---|",
@@ -397,7 +397,7 @@ fn noise_section(p: &mut Plan) {
 }
 
 /// Section 4: the long ground run.
-fn long_run_section(p: &mut Plan, long_s: f64) {
+fn long_run_section(p: &mut Plan<'_>, long_s: f64) {
     let minutes = long_s / 60.0;
     p.line(&format!("## 4. A {minutes:.0}-minute ground run\n"));
     p.line(
@@ -432,7 +432,7 @@ fn long_run_section(p: &mut Plan, long_s: f64) {
 }
 
 /// Section 5: delay margins.
-fn delay_section(p: &mut Plan) {
+fn delay_section(p: &mut Plan<'_>) {
     p.line("## 5. Transport delay: the largest whole-period delay each controller survives\n");
     p.line(
         "Delay d = number of 1 ms periods between measurement and use. Survives = no divergence in 10 s and task RMS < 10 mm.\n",
@@ -456,7 +456,7 @@ fn delay_section(p: &mut Plan) {
 }
 
 /// Section 6: what the approximator learns, and what carries the tracking.
-fn approximation_section(p: &mut Plan) {
+fn approximation_section(p: &mut Plan<'_>) {
     p.line("## 6. Does the fuzzy approximator learn? What carries the tracking?\n");
     p.line(
         "RMS over the 10 s run of the estimation errors against the plant's true U(x) and W(x) (ground: W = M⁻¹; orbit: \
@@ -552,7 +552,7 @@ fn approximation_section(p: &mut Plan) {
 }
 
 /// Section 7: which robustness change buys what.
-fn robustness_section(p: &mut Plan, long_s: f64) {
+fn robustness_section(p: &mut Plan<'_>, long_s: f64) {
     p.line("## 7. Robustness ablation: each departure from the printed law on its own\n");
     p.line(
         "Noise: σ_q = 1e-4 rad, σ_q̇ = 1e-3 rad/s, 60 s on the ground, seeds 0–4 (failed = diverged or peak |τ| > 1 kN·m). \
@@ -665,7 +665,7 @@ fn robustness_section(p: &mut Plan, long_s: f64) {
 }
 
 /// Section 12: trajectories the parameters were not chosen for.
-fn transfer_section(p: &mut Plan) {
+fn transfer_section(p: &mut Plan<'_>) {
     p.line(
         "## 12. Other trajectories (same parameters; 10 s, start on the reference, task RMS over [2, 10] s, mm)\n\n\
          Figure-eight: a 1:2 Lissajous figure in joint space, q1 = −1.0 + 0.5 sin t, q2 = 1.8 + 0.4 sin 2t \
@@ -720,7 +720,7 @@ fn transfer_row(name: &str, tr: TrajectoryConfig, sched: Schedule) -> Result<Str
 /// at all? Best least-squares fit of its consequents (what an ideal adaptation could reach),
 /// as a relative RMS residual, for Table 2's partition and for partitions fitted to the
 /// circle's range of q (q1 in [-1.55, -0.76], q2 in [1.91, 2.58] rad, |qd| < 0.6 rad/s).
-fn partition_section(p: &mut Plan) {
+fn partition_section(p: &mut Plan<'_>) {
     p.job(|| {
         let mut out = String::new();
         partition_text(&mut out)?;
@@ -835,7 +835,7 @@ fn partition_text(out: &mut String) -> Result<()> {
 
 /// Section 9: other gravities on the ground model; the paper's PD with the arm's gravity
 /// term (`Named::spec_for`) and with Earth's.
-fn gravity_section(p: &mut Plan) {
+fn gravity_section(p: &mut Plan<'_>) {
     p.line(
         "## 9. Other gravities and a heavier arm (the paper's 10 s case)\n\n\
          Ground model, Table 1 arm, other gravities:\n\n\
@@ -892,7 +892,7 @@ fn gravity_section(p: &mut Plan) {
 }
 
 /// Section 8: the disturbances of the live loop, injected offline.
-fn recovery_section(p: &mut Plan) {
+fn recovery_section(p: &mut Plan<'_>) {
     p.line(
         "## 8. Recovery from what the live loop meets\n\n\
          Injected at t_d = 21.3 s (a moving start: at 0 s, from q = [0, 1] rad, q̇ = [2, −2] rad/s), \
@@ -1010,7 +1010,7 @@ mod tests {
         let rx = std::sync::Mutex::new(rx);
         let finished = std::sync::Mutex::new(Vec::new());
         let runs = AtomicUsize::new(0);
-        let mut tasks: Vec<Task<usize>> = Vec::new();
+        let mut tasks: Vec<Task<'_, usize>> = Vec::new();
         let (rx, finished, runs) = (&rx, &finished, &runs);
         tasks.push(Box::new(move || {
             rx.lock().unwrap().recv().unwrap();
@@ -1043,7 +1043,9 @@ mod tests {
         let same = |threads| {
             run_jobs(
                 threads,
-                (0..5).map(|k| Box::new(move || k) as Task<i32>).collect(),
+                (0..5)
+                    .map(|k| Box::new(move || k) as Task<'_, i32>)
+                    .collect(),
             )
         };
         assert_eq!(same(8), vec![0, 1, 2, 3, 4]);

@@ -104,7 +104,7 @@ fn case(name: &str, duration: f64) -> (Scenario, ControllerSpec) {
     (sc, spec)
 }
 
-/// (task RMS [m], periods at the limit) over [1, duration) of the default FARC.
+/// (task RMS \[m\], periods at the limit) over [1, duration) of the default FARC.
 fn measure(sc: &Scenario, spec: &ControllerSpec, stalls: Vec<Disturbance>) -> (f64, usize) {
     let mut sc = sc.clone();
     sc.disturbances = stalls;

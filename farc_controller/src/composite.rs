@@ -81,13 +81,13 @@ pub struct CompositeParams {
 pub struct GainSchedule {
     /// `gamma_f` [1/s], in `[0, gain]`.
     pub final_gain: f64,
-    /// `T_a` [s], > 0.
+    /// `T_a` \[s\], > 0.
     pub anneal_time: f64,
     /// `kappa`, > 1.
     pub reset_ratio: f64,
-    /// `T_short` [s], > 0.
+    /// `T_short` \[s\], > 0.
     pub short_time: f64,
-    /// `T_long` [s], > `T_short`.
+    /// `T_long` \[s\], > `T_short`.
     pub long_time: f64,
 }
 
@@ -292,7 +292,7 @@ pub struct CompositeState {
     fresh: bool,
     /// Outlier samples since construction.
     pub outliers: u64,
-    /// The schedule of Eq. (L12): time since the last reset [s].
+    /// The schedule of Eq. (L12): time since the last reset \[s\].
     pub anneal_clock: f64,
     /// Means of the normalized squared prediction error over `T_short`, `T_long`
     /// (negative: not started).

@@ -203,7 +203,7 @@ pub const BOUNDED_DEAD_ZONE: f64 = 0.02;
 /// Sets on each joint angle, spread evenly over the reference's range widened by
 /// [`LEARNING_Q_MARGIN`] on each side.
 pub const LEARNING_Q_SETS: usize = 5;
-/// Margin added on each side of each joint's reference range [rad].
+/// Margin added on each side of each joint's reference range \[rad\].
 pub const LEARNING_Q_MARGIN: f64 = 0.2;
 /// Sets on each joint rate, over the reference's rate range widened by
 /// [`LEARNING_QD_MARGIN`].
@@ -212,7 +212,7 @@ pub const LEARNING_QD_SETS: usize = 3;
 pub const LEARNING_QD_MARGIN: f64 = 0.2;
 /// Width of every set as a fraction of the spacing of its centres.
 pub const LEARNING_WIDTH_PER_SPACING: f64 = 0.6;
-/// How far ahead the reference is sampled for its range [s] (15 periods of the circle;
+/// How far ahead the reference is sampled for its range \[s\] (15 periods of the circle;
 /// the waypoint spline ends at 10 s).
 pub const LEARNING_RANGE_HORIZON: f64 = 60.0;
 /// `alpha` [1/s].
@@ -540,7 +540,7 @@ pub struct FarcTerms {
     pub tau_r: DVector<f64>,
     /// `tau_0`, Eq. (28) (not applied; it enters the robust gain).
     pub tau_0: DVector<f64>,
-    /// `e = q_ref - q` [rad].
+    /// `e = q_ref - q` \[rad\].
     pub e: DVector<f64>,
     /// `ed = qd_ref - qd` [rad/s].
     pub ed: DVector<f64>,
@@ -857,7 +857,7 @@ impl FarcLaw {
     }
 
     /// One control period: compute the torque from the measured `q`, `qd` and the
-    /// reference, then integrate the adaptive laws over `dt` [s].
+    /// reference, then integrate the adaptive laws over `dt` \[s\].
     ///
     /// On error nothing changes (inputs are checked first; a non-finite result of the law
     /// leaves the adaptive state as it was) and the caller must apply a safe torque.

@@ -18,11 +18,11 @@ use crate::trajectory::RefSample;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GravityLink {
-    /// Joint to centre of mass [m].
+    /// Joint to centre of mass \[m\].
     pub a: f64,
-    /// Joint to next joint [m].
+    /// Joint to next joint \[m\].
     pub length: f64,
-    /// Mass [kg].
+    /// Mass \[kg\].
     pub mass: f64,
 }
 

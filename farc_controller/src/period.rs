@@ -54,11 +54,11 @@ use crate::{ConfigError, Controller, FarcLaw, PdController, RefSample, Trajector
 
 /// A time on the clock that paces the loop, and a span of it.
 pub trait LoopTime: Copy + PartialOrd + Debug {
-    /// One period of a loop at `rate_hz` [Hz] (> 0), as a span of this clock.
+    /// One period of a loop at `rate_hz` \[Hz\] (> 0), as a span of this clock.
     fn period(rate_hz: f64) -> Self;
     /// A span of this clock in seconds.
     fn span_seconds(self) -> f64;
-    /// `self - earlier` [s] (negative if `earlier` is later).
+    /// `self - earlier` \[s\] (negative if `earlier` is later).
     fn seconds_since(self, earlier: Self) -> f64;
     /// `self + span`.
     fn plus(self, span: Self) -> Self;
@@ -147,7 +147,7 @@ pub struct Sample<'a, T> {
     /// When it was received, on the loop's clock (the timer and state triggers age it by
     /// this; the simulated clock ages it by its stamp).
     pub received: T,
-    /// Joint angles [rad], `n` of them.
+    /// Joint angles \[rad\], `n` of them.
     pub q: &'a [f64],
     /// Joint rates [rad/s], `n` of them.
     pub qd: &'a [f64],
@@ -271,10 +271,10 @@ impl Counts {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PeriodParams {
     pub trigger: Trigger,
-    /// Control rate [Hz] (> 0; typically 1000): the timer's and the simulated clock's
+    /// Control rate \[Hz\] (> 0; typically 1000): the timer's and the simulated clock's
     /// period, and `dt` where the states do not give one.
     pub rate_hz: f64,
-    /// A state older than this is stale [s] (> 0, may be infinite; the node's default 0.05).
+    /// A state older than this is stale \[s\] (> 0, may be infinite; the node's default 0.05).
     pub state_timeout_s: f64,
     /// The monitor sample is due every this many counted periods (>= 1; the node's 10).
     pub monitor_every: u32,
@@ -304,8 +304,8 @@ impl PeriodParams {
 
 /// A control law as the core steps it.
 pub trait Law {
-    /// One step from the measured `q` [rad], `qd` [rad/s] towards `reference` over `dt`
-    /// [s]: writes the torque into `tau` [N m] and returns whether it is at its limit.
+    /// One step from the measured `q` \[rad\], `qd` [rad/s] towards `reference` over `dt`
+    /// \[s\]: writes the torque into `tau` [N m] and returns whether it is at its limit.
     fn step_into(
         &mut self,
         q: &[f64],
@@ -372,15 +372,15 @@ pub struct Period<'a, T> {
     pub status: Status,
     /// The torque to send [N m]: the law's, or zeros.
     pub tau: &'a [f64],
-    /// The step the law was given [s]; 0 where it did not run.
+    /// The step the law was given \[s\]; 0 where it did not run.
     pub dt: f64,
     /// Whether the law stepped in this period (false: zero torque, or a held tick).
     pub stepped: bool,
     /// Timer trigger: how much later than the least-delayed state the stepped state
-    /// arrived, by its stamp ([`StampAge`]) [s]; its reference was taken that much before
+    /// arrived, by its stamp ([`StampAge`]) \[s\]; its reference was taken that much before
     /// its receipt. 0 where the law did not step, and on the other triggers.
     pub state_age_s: f64,
-    /// The latest state [rad], [rad/s] (zeros before the first).
+    /// The latest state \[rad\], [rad/s] (zeros before the first).
     pub q: &'a [f64],
     pub qd: &'a [f64],
     /// When the monitor sample is due: the reference of this period (the tracking error
@@ -400,7 +400,7 @@ pub struct Period<'a, T> {
 /// age 0 and starts the envelope again, so such a publisher gets the receipt-time rule.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StampAge<T> {
-    /// (stamp, receipt, envelope [s]) of the latest state seen.
+    /// (stamp, receipt, envelope \[s\]) of the latest state seen.
     last: Option<(T, T, f64)>,
 }
 
@@ -408,7 +408,7 @@ pub struct StampAge<T> {
 /// 100 ppm are followed.
 pub const STAMP_DRIFT: f64 = 1e-4;
 
-/// A state whose `received - stamp` is farther than this from the envelope [s] restarts
+/// A state whose `received - stamp` is farther than this from the envelope \[s\] restarts
 /// [`StampAge`] (a clock jump, not a latency).
 pub const STAMP_JUMP_S: f64 = 1.0;
 
@@ -419,7 +419,7 @@ impl<T: LoopTime> Default for StampAge<T> {
 }
 
 impl<T: LoopTime> StampAge<T> {
-    /// The age [s] (>= 0) of a state stamped `stamp` and received at `received`; updates
+    /// The age \[s\] (>= 0) of a state stamped `stamp` and received at `received`; updates
     /// the envelope.
     pub fn age(&mut self, stamp: T, received: T) -> f64 {
         let d = received.seconds_since(stamp);
@@ -712,7 +712,7 @@ impl<T: LoopTime> ControlCore<T> {
         })
     }
 
-    /// The law's step at trajectory time `t` [s] over `dt` [s] on the state in `q`, `qd`;
+    /// The law's step at trajectory time `t` \[s\] over `dt` \[s\] on the state in `q`, `qd`;
     /// zero torque if it fails or its torque is not finite.
     fn step<L: Law + ?Sized>(&mut self, law: &mut L, t: f64, dt: f64) -> Status {
         self.trajectory.sample(t, &mut self.reference);

@@ -115,7 +115,7 @@ impl PredictionMonitor {
         self.a
     }
 
-    /// The window length [periods].
+    /// The window length \[periods\].
     pub fn window(&self) -> usize {
         self.err2.len()
     }
@@ -144,7 +144,7 @@ impl PredictionMonitor {
 
     /// One control period: the measured `qd` [rad/s] at this step, the law's `u_hat`
     /// (`n`) and `w_hat` (`n x n`) at this step's state, the torque `tau` [N m] applied from
-    /// now on, and `dt` [s], the time since the previous update. Advances both filters over
+    /// now on, and `dt` \[s\], the time since the previous update. Advances both filters over
     /// the period just ended (with the previous step's prediction) and adds one sample to
     /// the window. A non-finite input restarts the filters and adds nothing; a `dt` that is
     /// not finite and positive restarts them from this sample.

@@ -1,7 +1,7 @@
 //! Reference trajectories `q_ref(t)`, `qd_ref(t)`, `qdd_ref(t)` behind one interface.
 //!
 //! - [`Circle`]: the paper's task-space circle (Table 2)
-//!   `x_d = 0.3 cos(0.5 pi t) + 0.85`, `y_d = 0.3 sin(0.5 pi t)` [m] in the arm's base
+//!   `x_d = 0.3 cos(0.5 pi t) + 0.85`, `y_d = 0.3 sin(0.5 pi t)` \[m\] in the arm's base
 //!   frame (origin at joint J1, axes of the base), turned into joint space by the analytic
 //!   inverse kinematics of a two-link arm with link lengths `l1`, `l2`:
 //!   `cos q2 = (x^2 + y^2 - l1^2 - l2^2) / (2 l1 l2)`, `q2 = s acos(.)` with `s = +1` for
@@ -22,7 +22,7 @@ use crate::error::ConfigError;
 /// One reference sample (joint space), lengths `n`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RefSample {
-    /// `q_ref` [rad].
+    /// `q_ref` \[rad\].
     pub q: Vec<f64>,
     /// `qd_ref` [rad/s].
     pub qd: Vec<f64>,
@@ -44,7 +44,7 @@ impl RefSample {
 pub trait Trajectory {
     /// Number of joints.
     fn n(&self) -> usize;
-    /// Write the reference at time `t` [s] into `out` (whose vectors have length `n`).
+    /// Write the reference at time `t` \[s\] into `out` (whose vectors have length `n`).
     fn sample(&self, t: f64, out: &mut RefSample);
 }
 
@@ -63,16 +63,16 @@ pub enum Elbow {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Circle {
-    /// Centre `[x, y]` in the arm's base frame [m]. Table 2: `[0.85, 0]`.
+    /// Centre `[x, y]` in the arm's base frame \[m\]. Table 2: `[0.85, 0]`.
     pub centre: [f64; 2],
-    /// Radius [m]. Table 2: 0.3.
+    /// Radius \[m\]. Table 2: 0.3.
     pub radius: f64,
     /// Angular rate of the point on the circle [rad/s]. Table 2: `0.5 pi`.
     pub omega: f64,
-    /// Phase at `t = 0` [rad]. Table 2: 0.
+    /// Phase at `t = 0` \[rad\]. Table 2: 0.
     #[serde(default)]
     pub phase: f64,
-    /// Link lengths `[l1, l2]` used by the inverse kinematics [m]. Table 1: `[1.0, 1.0]`.
+    /// Link lengths `[l1, l2]` used by the inverse kinematics \[m\]. Table 1: `[1.0, 1.0]`.
     pub link_lengths: [f64; 2],
     #[serde(default)]
     pub elbow: Elbow,
@@ -188,7 +188,7 @@ impl Trajectory for Circle {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JointHold {
-    /// Target joint angles [rad].
+    /// Target joint angles \[rad\].
     pub q: Vec<f64>,
 }
 
@@ -207,13 +207,13 @@ impl Trajectory for JointHold {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JointSinusoid {
-    /// Mean angle per joint [rad].
+    /// Mean angle per joint \[rad\].
     pub offset: Vec<f64>,
-    /// Amplitude per joint [rad].
+    /// Amplitude per joint \[rad\].
     pub amplitude: Vec<f64>,
     /// Angular frequency per joint [rad/s].
     pub omega: Vec<f64>,
-    /// Phase per joint [rad].
+    /// Phase per joint \[rad\].
     pub phase: Vec<f64>,
 }
 
@@ -239,9 +239,9 @@ impl Trajectory for JointSinusoid {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Sampled {
-    /// Sample times [s], strictly increasing, at least two.
+    /// Sample times \[s\], strictly increasing, at least two.
     pub t: Vec<f64>,
-    /// Joint angles per sample [rad], each of length `n`.
+    /// Joint angles per sample \[rad\], each of length `n`.
     pub q: Vec<Vec<f64>>,
 }
 
@@ -396,7 +396,7 @@ impl Trajectory for TrajectoryConfig {
     }
 }
 
-/// Where a reference goes: per joint, the range of `q` [rad] and of `qd` [rad/s].
+/// Where a reference goes: per joint, the range of `q` \[rad\] and of `qd` [rad/s].
 #[derive(Debug, Clone, PartialEq)]
 pub struct JointRange {
     /// `(min, max)` of `q_ref` per joint.
@@ -406,7 +406,7 @@ pub struct JointRange {
 }
 
 impl JointRange {
-    /// The range of `traj` over `[0, horizon]` [s], sampled every `step` [s].
+    /// The range of `traj` over `[0, horizon]` \[s\], sampled every `step` \[s\].
     pub fn of(traj: &impl Trajectory, horizon: f64, step: f64) -> Self {
         let n = traj.n();
         let mut r = JointRange {
@@ -427,7 +427,7 @@ impl JointRange {
     }
 }
 
-/// Planar forward kinematics of a serial chain from its first joint [m].
+/// Planar forward kinematics of a serial chain from its first joint \[m\].
 pub fn planar_fk(link_lengths: &[f64], q: &[f64]) -> [f64; 2] {
     let (mut x, mut y, mut phi) = (0.0, 0.0, 0.0);
     for (l, qi) in link_lengths.iter().zip(q) {

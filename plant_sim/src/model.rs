@@ -45,7 +45,7 @@ const THETA0: usize = 2;
 #[derive(Debug, Clone)]
 pub struct ArmModel {
     params: ArmParams,
-    /// Body masses `[m0, m1, .., mn]` [kg].
+    /// Body masses `[m0, m1, .., mn]` \[kg\].
     mass: Vec<f64>,
     /// Body inertias about their centres of mass `[I0, .., In]` [kg m^2].
     inertia: Vec<f64>,
@@ -84,7 +84,7 @@ impl ArmModel {
         self.n() + BASE_DOF
     }
 
-    /// Total mass of base and links [kg].
+    /// Total mass of base and links \[kg\].
     pub fn total_mass(&self) -> f64 {
         self.mass.iter().sum()
     }
@@ -105,7 +105,7 @@ impl ArmModel {
     }
 
     /// End-effector position in the arm's base frame: origin at joint `J1`, axes of the base
-    /// body [m]. Depends on the joint angles only.
+    /// body \[m\]. Depends on the joint angles only.
     pub fn end_effector_in_base(&self, q: &[f64]) -> [f64; 2] {
         assert_eq!(q.len(), self.n(), "joint vector length");
         let (mut x, mut y, mut phi) = (0.0, 0.0, 0.0);
@@ -428,7 +428,7 @@ impl ArmModel {
         })
     }
 
-    /// Kinetic energy `1/2 v^T M v` [J].
+    /// Kinetic energy `1/2 v^T M v` \[J\].
     pub fn kinetic_energy(&self, ws: &mut Workspace, qs: &[f64], vs: &[f64]) -> f64 {
         self.kinematics(ws, qs);
         self.fill_mass_matrix(ws, 0);
@@ -436,7 +436,7 @@ impl ArmModel {
         0.5 * v.dot(&(&ws.m * &v))
     }
 
-    /// Potential energy `-sum_b m_b g . r_b` [J] (zero at the inertial origin).
+    /// Potential energy `-sum_b m_b g . r_b` \[J\] (zero at the inertial origin).
     pub fn potential_energy(&self, ws: &mut Workspace, qs: &[f64]) -> f64 {
         self.kinematics(ws, qs);
         let g = self.params.gravity;
@@ -529,13 +529,13 @@ pub fn cholesky_solve(a: &mut DMatrix<f64>, b: &mut [f64]) -> Result<(), NotPosi
 /// Preallocated buffers for one [`ArmModel`]; reuse it across steps.
 #[derive(Debug, Clone)]
 pub struct Workspace {
-    /// Absolute angle of each body `[phi_0 = theta0, .., phi_n]` [rad].
+    /// Absolute angle of each body `[phi_0 = theta0, .., phi_n]` \[rad\].
     pub phi: Vec<f64>,
-    /// Centre of mass of each body in the inertial frame [m].
+    /// Centre of mass of each body in the inertial frame \[m\].
     pub com: Vec<[f64; 2]>,
-    /// Pivot of each revolute coordinate (index 2 = `C0`, index `2 + j` = joint `J_j`) [m].
+    /// Pivot of each revolute coordinate (index 2 = `C0`, index `2 + j` = joint `J_j`) \[m\].
     pub pivot: Vec<[f64; 2]>,
-    /// End-effector position in the inertial frame [m].
+    /// End-effector position in the inertial frame \[m\].
     pub ee: [f64; 2],
     /// Centre-of-mass Jacobians, body-major: `jac[b * N + c]`.
     pub jac: Vec<[f64; 2]>,

@@ -17,7 +17,7 @@ use thiserror::Error;
 /// mistyped config from allocating absurd workspaces.
 pub const MAX_LINKS: usize = 16;
 
-/// Joint angles [rad] at the start (t = 0) of the paper's Table 2 circle for Table 1's arm
+/// Joint angles \[rad\] at the start (t = 0) of the paper's Table 2 circle for Table 1's arm
 /// (inverse kinematics, elbow-positive branch): the plant node's default initial state, so
 /// that a run starts on the reference. Checked against the trajectory generator in
 /// `closed_loop`'s tests.
@@ -49,10 +49,10 @@ pub enum ParamsError {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BaseParams {
-    /// Vector from the base centre of mass `C0` to joint `J1`, in the base frame [m].
+    /// Vector from the base centre of mass `C0` to joint `J1`, in the base frame \[m\].
     /// Table 1: b0 = 0.5 m, taken along the base x axis.
     pub b0: [f64; 2],
-    /// Base mass `m0` [kg]. Table 1: 40 kg.
+    /// Base mass `m0` \[kg\]. Table 1: 40 kg.
     pub mass: f64,
     /// Base moment of inertia about `C0` (z axis) [kg m^2]. Table 1: 6.667.
     pub inertia: f64,
@@ -66,18 +66,18 @@ pub struct BaseParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LinkParams {
-    /// Distance from joint `J_i` to the link centre of mass `C_i` [m], typically 0.1–2.
+    /// Distance from joint `J_i` to the link centre of mass `C_i` \[m\], typically 0.1–2.
     pub a: f64,
-    /// Distance from `C_i` to joint `J_{i+1}` (or the end effector) [m].
+    /// Distance from `C_i` to joint `J_{i+1}` (or the end effector) \[m\].
     pub b: f64,
-    /// Link mass `m_i` [kg].
+    /// Link mass `m_i` \[kg\].
     pub mass: f64,
     /// Link moment of inertia about `C_i` (z axis) [kg m^2].
     pub inertia: f64,
 }
 
 impl LinkParams {
-    /// Link length `a + b` [m].
+    /// Link length `a + b` \[m\].
     pub fn length(&self) -> f64 {
         self.a + self.b
     }

@@ -96,7 +96,7 @@ fn check(what: &'static str, v: &[f64], expected: usize) -> Result<(), PlantErro
 /// Plant state in generalized coordinates `[x0, y0, theta0, q_1..q_n]` and their rates.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlantState {
-    /// Simulation time [s].
+    /// Simulation time \[s\].
     pub t: f64,
     /// Generalized position, length `n + 3` [m, m, rad, rad..].
     pub qs: DVector<f64>,
@@ -195,12 +195,12 @@ impl Plant {
         &self.state
     }
 
-    /// Simulation time [s].
+    /// Simulation time \[s\].
     pub fn t(&self) -> f64 {
         self.state.t
     }
 
-    /// Joint angles [rad].
+    /// Joint angles \[rad\].
     pub fn q(&self) -> &[f64] {
         &self.state.qs.as_slice()[BASE_DOF..]
     }
@@ -222,12 +222,12 @@ impl Plant {
         [s[0], s[1], s[2]]
     }
 
-    /// End effector in the arm's base frame (origin `J1`, base axes) [m].
+    /// End effector in the arm's base frame (origin `J1`, base axes) \[m\].
     pub fn end_effector_in_base(&self) -> [f64; 2] {
         self.model.end_effector_in_base(self.q())
     }
 
-    /// End effector in the inertial frame [m].
+    /// End effector in the inertial frame \[m\].
     pub fn end_effector_inertial(&mut self) -> [f64; 2] {
         self.model
             .kinematics(&mut self.ws, self.state.qs.as_slice());
@@ -243,7 +243,7 @@ impl Plant {
         }
     }
 
-    /// Total mechanical energy [J]: kinetic plus, on the ground, gravitational potential.
+    /// Total mechanical energy \[J\]: kinetic plus, on the ground, gravitational potential.
     pub fn energy(&mut self) -> f64 {
         let (qs, vs) = (self.state.qs.as_slice(), self.state.vs.as_slice());
         let t = self.model.kinetic_energy(&mut self.ws, qs, vs);

@@ -5,7 +5,7 @@
 //! plant node's loops (real time and lockstep) and the offline runner
 //! (`closed_loop::runner`) all step the arm through [`Stepper`].
 //!
-//! Pure: times are plant times [s] passed in, no clock, no I/O; no allocation per step
+//! Pure: times are plant times \[s\] passed in, no clock, no I/O; no allocation per step
 //! (a divergence stop copies the state once).
 
 use thiserror::Error;
@@ -27,9 +27,9 @@ pub enum OnDivergence {
 /// The stepper's parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepperParams {
-    /// Longest RK4 sub-step of [`Stepper::advance_by`] [s] (> 0; the node's 0.25 ms).
+    /// Longest RK4 sub-step of [`Stepper::advance_by`] \[s\] (> 0; the node's 0.25 ms).
     pub max_substep_s: f64,
-    /// Zero torque once no command came for this long [s] of plant time (> 0; infinite:
+    /// Zero torque once no command came for this long \[s\] of plant time (> 0; infinite:
     /// never; the node's 0.1 s).
     pub command_timeout_s: f64,
     /// A joint rate above this is a runaway [rad/s] (> 0; infinite: none; the node's 50).
@@ -122,7 +122,7 @@ impl Stepper {
         &self.counts
     }
 
-    /// A command at plant time `t` [s]: the arm moves to `t` under the torque held so far,
+    /// A command at plant time `t` \[s\]: the arm moves to `t` under the torque held so far,
     /// then holds `tau` [N m] (`n` values).
     pub fn command(&mut self, t: f64, tau: &[f64]) -> Result<(), Divergence> {
         let moved = self.advance_to(t);
@@ -130,7 +130,7 @@ impl Stepper {
         moved
     }
 
-    /// Hold `tau` [N m] from plant time `t` [s] on, without moving the arm (lockstep and
+    /// Hold `tau` [N m] from plant time `t` \[s\] on, without moving the arm (lockstep and
     /// the runner: the command is for the period that starts now).
     pub fn hold(&mut self, t: f64, tau: &[f64]) {
         self.tau.copy_from_slice(tau);
@@ -138,7 +138,7 @@ impl Stepper {
         self.holding_zero = false;
     }
 
-    /// At plant time `t` [s]: if the last command is older than `command_timeout`, the arm
+    /// At plant time `t` \[s\]: if the last command is older than `command_timeout`, the arm
     /// moves to `t` under it and zero torque is held from then on. Returns whether that
     /// happened now (once per timeout).
     pub fn check_timeout(&mut self, t: f64) -> Result<bool, Divergence> {
@@ -154,7 +154,7 @@ impl Stepper {
         }
     }
 
-    /// Integrate from the plant's time to `t` [s] under the held torque (nothing if `t` is
+    /// Integrate from the plant's time to `t` \[s\] under the held torque (nothing if `t` is
     /// not later).
     pub fn advance_to(&mut self, t: f64) -> Result<(), Divergence> {
         let h = t - self.plant.t();
@@ -164,13 +164,13 @@ impl Stepper {
         self.advance_by(h)
     }
 
-    /// Integrate `h` [s] under the held torque in sub-steps no longer than `max_substep`.
+    /// Integrate `h` \[s\] under the held torque in sub-steps no longer than `max_substep`.
     pub fn advance_by(&mut self, h: f64) -> Result<(), Divergence> {
         let substeps = (h / self.params.max_substep_s).ceil().max(1.0) as u32;
         self.step(h, substeps)
     }
 
-    /// Integrate `h` [s] under the held torque in exactly `substeps` RK4 sub-steps; on a
+    /// Integrate `h` \[s\] under the held torque in exactly `substeps` RK4 sub-steps; on a
     /// divergence, what [`StepperParams::on_divergence`] says.
     pub fn step(&mut self, h: f64, substeps: u32) -> Result<(), Divergence> {
         let t = self.plant.t();

@@ -83,9 +83,9 @@ impl Rejection {
 /// A joint state in our joint order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MappedState {
-    /// Header stamp [ns].
+    /// Header stamp \[ns\].
     pub stamp_ns: i64,
-    /// Positions [rad].
+    /// Positions \[rad\].
     pub q: Vec<f64>,
     /// Velocities [rad/s] (measured or estimated).
     pub qd: Vec<f64>,

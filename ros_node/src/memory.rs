@@ -11,7 +11,7 @@ use msgs::KeyValue;
 /// A snapshot of the process's memory.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct MemoryUse {
-    /// Resident set size [KiB]; `None` without `/proc`.
+    /// Resident set size \[KiB\]; `None` without `/proc`.
     pub rss_kib: Option<u64>,
     /// Heap bytes in use (allocated, not freed), incl. mmapped blocks; `None` without glibc.
     pub heap_in_use_bytes: Option<u64>,

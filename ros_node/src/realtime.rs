@@ -42,7 +42,7 @@ pub fn configure_control_thread() {
         let ok = unsafe {
             let mut set: libc::cpu_set_t = std::mem::zeroed();
             libc::CPU_SET(cpu as usize, &mut set);
-            libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0
+            libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), &set) == 0
         };
         if ok {
             log::info!("control thread pinned to CPU {cpu}");

@@ -28,9 +28,9 @@ use std::time::Duration;
 /// The kernel's counters of one thread at one instant.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct SchedSample {
-    /// Time spent on a CPU [ns] (`CLOCK_THREAD_CPUTIME_ID`; excludes stolen time).
+    /// Time spent on a CPU \[ns\] (`CLOCK_THREAD_CPUTIME_ID`; excludes stolen time).
     pub on_cpu_ns: u64,
-    /// Time spent runnable, waiting for a CPU [ns] (schedstat field 2).
+    /// Time spent runnable, waiting for a CPU \[ns\] (schedstat field 2).
     pub run_delay_ns: u64,
     /// Voluntary context switches (the thread blocked or slept).
     pub voluntary: u64,
@@ -235,9 +235,9 @@ pub struct StallTotals {
     pub count: u64,
     /// Stalls by cause, indexed as [`StallCause::ALL`].
     pub by_cause: [u64; 4],
-    /// Time by part [ns], indexed as [`StallCause::ALL`].
+    /// Time by part \[ns\], indexed as [`StallCause::ALL`].
     pub ns_by_part: [u64; 4],
-    /// The latest end past a missed deadline [ns].
+    /// The latest end past a missed deadline \[ns\].
     pub max_late_ns: u64,
 }
 

@@ -43,17 +43,17 @@ pub enum Continuity {
 /// One gap in time between two received samples.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Gap {
-    /// Length: receive time of the sample that ended it minus that of the one before [ns].
+    /// Length: receive time of the sample that ended it minus that of the one before \[ns\].
     pub length_ns: i64,
-    /// The writer's source-timestamp step between the same two samples [ns], when both
+    /// The writer's source-timestamp step between the same two samples \[ns\], when both
     /// carried one and came from the same writer.
     pub source_step_ns: Option<i64>,
-    /// Wall-clock time (Unix epoch) when the sample that ended it arrived [ns].
+    /// Wall-clock time (Unix epoch) when the sample that ended it arrived \[ns\].
     pub ended_at_unix_ns: i64,
 }
 
 impl Gap {
-    /// The part of the gap not explained by the writer writing late [ns]: the whole gap
+    /// The part of the gap not explained by the writer writing late \[ns\]: the whole gap
     /// when the source step is unknown.
     pub fn delivery_ns(&self) -> i64 {
         self.length_ns - self.source_step_ns.unwrap_or(0).clamp(0, self.length_ns)
@@ -103,7 +103,7 @@ impl<W: Copy + Eq> StreamMonitor<W> {
         }
     }
 
-    /// The gap threshold [ns].
+    /// The gap threshold \[ns\].
     pub fn gap_threshold_ns(&self) -> i64 {
         self.gap_threshold_ns
     }

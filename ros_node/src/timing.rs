@@ -229,17 +229,17 @@ impl Histogram {
         self.count
     }
 
-    /// Exact minimum and maximum [ns] (None when empty).
+    /// Exact minimum and maximum \[ns\] (None when empty).
     pub fn min_max(&self) -> Option<(i64, i64)> {
         (self.count > 0).then_some((self.min_ns, self.max_ns))
     }
 
-    /// Mean and standard deviation [ns] (NaN when empty).
+    /// Mean and standard deviation \[ns\] (NaN when empty).
     pub fn mean_std(&self) -> (f64, f64) {
         mean_std(self.sum, self.sum_sq, self.count)
     }
 
-    /// The `p`-quantile (0..=1) [ns], to one bin: the upper edge of the bin holding the
+    /// The `p`-quantile (0..=1) \[ns\], to one bin: the upper edge of the bin holding the
     /// sample of rank ceil(p n), clamped to the exact min and max; values outside the bins
     /// give the exact min or max. None when empty.
     pub fn quantile(&self, p: f64) -> Option<i64> {
@@ -318,7 +318,7 @@ impl Histogram {
     }
 }
 
-/// What [`Histogram::summary`] returns [ns].
+/// What [`Histogram::summary`] returns \[ns\].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Summary {
     pub count: u64,
@@ -375,17 +375,17 @@ pub struct LoopStats {
     nominal: Duration,
     /// Iterations in the window.
     pub count: u64,
-    /// Actual period minus nominal [s]: sum, sum of squares, min, max.
+    /// Actual period minus nominal \[s\]: sum, sum of squares, min, max.
     pub period_err_sum: f64,
     pub period_err_sq: f64,
     pub period_err_min: f64,
     pub period_err_max: f64,
-    /// Execution time [s]: sum, sum of squares, max.
+    /// Execution time \[s\]: sum, sum of squares, max.
     pub exec_sum: f64,
     pub exec_sq: f64,
     pub exec_max: f64,
     pub exec_count: u64,
-    /// Wake-up latency after the deadline [s]: max.
+    /// Wake-up latency after the deadline \[s\]: max.
     pub wake_max: f64,
 }
 
@@ -427,12 +427,12 @@ impl LoopStats {
         self.wake_max = self.wake_max.max(late.as_secs_f64());
     }
 
-    /// Mean and standard deviation of (actual period - nominal) [s].
+    /// Mean and standard deviation of (actual period - nominal) \[s\].
     pub fn period_error_mean_std(&self) -> (f64, f64) {
         mean_std(self.period_err_sum, self.period_err_sq, self.count)
     }
 
-    /// Mean and standard deviation of the execution time [s].
+    /// Mean and standard deviation of the execution time \[s\].
     pub fn exec_mean_std(&self) -> (f64, f64) {
         mean_std(self.exec_sum, self.exec_sq, self.exec_count)
     }

@@ -46,10 +46,10 @@ fn cfg(vars: &[(&str, &str)]) -> DiscoveryConfig {
 struct Capture;
 static LOGS: Mutex<Vec<String>> = Mutex::new(Vec::new());
 impl log::Log for Capture {
-    fn enabled(&self, m: &log::Metadata) -> bool {
+    fn enabled(&self, m: &log::Metadata<'_>) -> bool {
         m.level() <= log::Level::Warn
     }
-    fn log(&self, r: &log::Record) {
+    fn log(&self, r: &log::Record<'_>) {
         if r.target().starts_with("ros_node::discovery") {
             LOGS.lock().unwrap().push(r.args().to_string());
         }

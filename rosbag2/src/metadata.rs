@@ -38,7 +38,7 @@ pub struct BagMetadata {
     pub relative_file_paths: Vec<String>,
     /// First message's receive time [ns since the epoch].
     pub starting_time_ns: i64,
-    /// Last minus first receive time [ns].
+    /// Last minus first receive time \[ns\].
     pub duration_ns: i64,
     /// All messages.
     pub message_count: u64,

@@ -4,7 +4,7 @@ use farc_controller::trajectory::JointSinusoid;
 use farc_controller::{FarcLaw, FarcParams, FuzzyConfig, RefSample, Trajectory, TrajectoryConfig};
 use plant_sim::{ArmParams, LinkParams, Mode, Plant};
 
-/// Control period [s] (1 kHz, the paper's rate).
+/// Control period \[s\] (1 kHz, the paper's rate).
 pub const DT: f64 = 1e-3;
 /// Closed-loop periods run before timing, so the estimates are non-zero.
 pub const WARMUP_PERIODS: usize = 100;

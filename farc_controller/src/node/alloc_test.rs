@@ -11,7 +11,7 @@
 //! published message (the payload, with `vendor/rustdds`'s exact-size serialization), not
 //! growing over the run. `cargo test -p farc_controller --bin
 //! farc_controller alloc -- --nocapture` prints the counts (BENCHMARKS.md "Allocations").
-//! Creates a DDS participant: run inside `tests/netns.sh` (as `tests/run_all.sh` does).
+//! Creates a DDS participant: run inside `tests/netns.sh` (as `ci/test.sh` does).
 
 use std::sync::Arc;
 use std::sync::mpsc::sync_channel;

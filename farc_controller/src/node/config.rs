@@ -59,7 +59,7 @@ pub struct Config {
     pub spin_margin_us: u32,
     /// Bandwidth `a` of the prediction monitor's filter `a / (s + a)` [rad/s].
     pub prediction_bandwidth_rad_s: f64,
-    /// Window of the prediction monitor's RMS relative error [s].
+    /// Window of the prediction monitor's RMS relative error \[s\].
     pub prediction_window_s: f64,
     pub farc: FarcParams,
     pub pd: PdParams,

@@ -128,7 +128,7 @@ pub struct Counters {
     /// Continuity of the joint-state stream (lost samples, gaps in time), updated by the
     /// subscriber for every sample received, read once a period by diagnostics.
     state_stream: std::sync::Mutex<StreamTotals>,
-    /// The gap threshold of `state_stream` [ns]: [`STATE_GAP_PERIODS`] control periods.
+    /// The gap threshold of `state_stream` \[ns\]: [`STATE_GAP_PERIODS`] control periods.
     state_gap_threshold_ns: AtomicI64,
 }
 
@@ -266,7 +266,7 @@ pub struct DiagSnapshot {
     stale_periods: u64,
     held_periods: u64,
     /// Steps on a state that arrived more than one period late by its stamp (since start),
-    /// and the latest such lateness in the window [s] (`period::StampAge`).
+    /// and the latest such lateness in the window \[s\] (`period::StampAge`).
     late_states: u64,
     window_state_late_max_s: f64,
     step_failures: u64,
@@ -283,7 +283,7 @@ pub struct DiagSnapshot {
     /// Sizes of the FARC adaptive state (whichever law is active: it is the FARC law's).
     farc_norms: AdaptiveNorms,
     /// The prediction monitor: relative RMS error, RMS of the filtered measured
-    /// acceleration [rad/s^2], window [s]. `None` where not defined (PD, no motion).
+    /// acceleration [rad/s^2], window \[s\]. `None` where not defined (PD, no motion).
     prediction_rel_rms: Option<f64>,
     prediction_accel_rms: Option<f64>,
     prediction_window_s: f64,
@@ -360,7 +360,7 @@ struct Due {
     stepped: bool,
     /// The monitor topics are due.
     monitor: bool,
-    /// The stamp of the prepared messages [ns].
+    /// The stamp of the prepared messages \[ns\].
     stamp_ns: i64,
 }
 
@@ -387,7 +387,7 @@ pub struct ControlLoop {
     window_periods_start: u64,
     window_saturated_start: u64,
     /// Steps on states more than one period late (since start), and the largest lateness
-    /// in the current diagnostics window [s].
+    /// in the current diagnostics window \[s\].
     late_states: u64,
     window_state_late_max_s: f64,
     throttle: Throttle,
@@ -410,7 +410,7 @@ fn period_params(cfg: &Config) -> PeriodParams {
     }
 }
 
-/// `t - epoch` [ns], negative before it.
+/// `t - epoch` \[ns\], negative before it.
 fn ns_since(epoch: Instant, t: Instant) -> i64 {
     match t.checked_duration_since(epoch) {
         Some(d) => d.as_nanos() as i64,

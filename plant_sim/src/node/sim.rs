@@ -89,7 +89,7 @@ pub struct Counters {
 /// `rate_hz`) is a gap, counted and reported with its time (`command_gap_*`).
 pub const COMMAND_GAP_PERIODS: u32 = 5;
 
-/// [`COMMAND_GAP_PERIODS`] periods at `rate_hz` [ns].
+/// [`COMMAND_GAP_PERIODS`] periods at `rate_hz` \[ns\].
 pub fn command_gap_threshold_ns(rate_hz: u32) -> i64 {
     (f64::from(COMMAND_GAP_PERIODS) * 1e9 / f64::from(rate_hz)).round() as i64
 }
@@ -381,7 +381,7 @@ impl Sim {
         self.io.diagnostics_pub.publish(msg);
     }
 
-    /// The command stream's gap threshold [ns].
+    /// The command stream's gap threshold \[ns\].
     pub fn command_gap_threshold_ns(&self) -> i64 {
         command_gap_threshold_ns(self.cfg.rate_hz)
     }

@@ -53,7 +53,7 @@ const STEP: f64 = 1e-7;
 const KP: f64 = 250.0;
 const WARMUP_S: f64 = 3.0;
 
-/// utime + stime of `pid` [s].
+/// utime + stime of `pid` \[s\].
 fn cpu_seconds(pid: u32) -> f64 {
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
     // Fields after the command name (which is in parentheses and may hold spaces).
@@ -66,7 +66,7 @@ fn cpu_seconds(pid: u32) -> f64 {
     (ticks(11) + ticks(12)) / hz
 }
 
-/// Resident set size of `pid` [KiB].
+/// Resident set size of `pid` \[KiB\].
 fn rss_kib(pid: u32) -> u64 {
     std::fs::read_to_string(format!("/proc/{pid}/status"))
         .unwrap_or_default()
@@ -76,7 +76,7 @@ fn rss_kib(pid: u32) -> u64 {
         .unwrap_or(0)
 }
 
-/// Time stolen from this virtual machine by its host, over all CPUs [s] (`steal` of the
+/// Time stolen from this virtual machine by its host, over all CPUs \[s\] (`steal` of the
 /// `cpu` line of `/proc/stat`, in USER_HZ ticks: 10 ms resolution).
 fn steal_seconds() -> f64 {
     let stat = std::fs::read_to_string("/proc/stat").unwrap_or_default();
