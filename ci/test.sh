@@ -64,6 +64,14 @@ for crate in plant_sim farc_controller; do
         exit 1
     fi
 done
+# Their tests, too, build without any of the tools' or the nodes' heavy dependencies.
+heavy='^(rusqlite|libsqlite3-sys|plotters|image|clap|ros2-client|rustdds|tokio|mio|closed_loop) '
+deps=$(cargo tree -p plant_sim -p farc_controller -e normal,dev --prefix none --no-default-features)
+if grep -Eq "$heavy" <<<"$deps"; then
+    echo "FAIL: the pure crates' tests depend on:" >&2
+    grep -E "$heavy" <<<"$deps" | sort -u >&2
+    exit 1
+fi
 if cargo tree -p farc_controller -e normal --prefix none | grep -q '^plant_sim v'; then
     echo "FAIL: farc_controller depends on plant_sim (the law must be model-free)" >&2
     exit 1

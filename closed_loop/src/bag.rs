@@ -35,19 +35,21 @@ use rosbag2::{BagError, BagMetadata, McapBagWriter, QosProfile, TopicId};
 
 use crate::runner::{Row, Scenario};
 
-// The nodes' defaults, written again here because this crate cannot see the nodes' configs
-// (they live in the binaries); the nodes' config tests check that they still agree.
+// The nodes' defaults, from their libraries (`farc_controller::defaults`,
+// `plant_sim::defaults`), where the nodes' declaration tables take them from.
 
 /// Periods between reference / tracking-error samples (the controller's `monitor_every`).
-pub const MONITOR_EVERY: u64 = 10;
+pub const MONITOR_EVERY: u64 = farc_controller::defaults::MONITOR_EVERY as u64;
 /// Periods between odometry / end-effector samples (the plant's `aux_every`).
-pub const AUX_EVERY: u64 = 10;
-/// Period of `/diagnostics` \[s\] (both nodes' `diagnostics_period`).
-pub const DIAGNOSTICS_PERIOD_S: f64 = 1.0;
+pub const AUX_EVERY: u64 = plant_sim::defaults::AUX_EVERY as u64;
+/// Period of `/diagnostics` \[s\] (both nodes' `diagnostics_period`; the test
+/// `both_nodes_default_to_one_diagnostics_period_and_the_same_joint_names` checks that they
+/// agree).
+pub const DIAGNOSTICS_PERIOD_S: f64 = plant_sim::defaults::DIAGNOSTICS_PERIOD_S;
 
 /// The joint names of the nodes' defaults.
 pub fn joint_names(n: usize) -> Vec<String> {
-    (1..=n).map(|i| format!("joint{i}")).collect()
+    plant_sim::defaults::joint_names(n)
 }
 
 fn qos<T: Topic>() -> [QosProfile; 1] {
@@ -249,5 +251,24 @@ impl BagRecorder {
     /// Closes the bag (MCAP summary, `metadata.yaml`).
     pub fn finish(self) -> Result<BagMetadata, BagError> {
         self.w.finish()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// One `/diagnostics` period and one set of joint names serve both nodes in the bag, so
+    /// their defaults must agree.
+    #[test]
+    fn both_nodes_default_to_one_diagnostics_period_and_the_same_joint_names() {
+        assert_eq!(
+            farc_controller::defaults::DIAGNOSTICS_PERIOD_S,
+            plant_sim::defaults::DIAGNOSTICS_PERIOD_S
+        );
+        for n in 1..=3 {
+            assert_eq!(
+                farc_controller::defaults::joint_names(n),
+                plant_sim::defaults::joint_names(n)
+            );
+        }
     }
 }

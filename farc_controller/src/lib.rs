@@ -9,12 +9,14 @@
 //! - [`trajectory`]: reference generators (the Table 2 circle via inverse kinematics, ...).
 //! - [`period`]: one control period (staleness, trajectory time, `dt`, zero-torque fallback,
 //!   monitor cadence) as the node's loops and the offline runner all run it.
+//! - [`defaults`]: the controller node's default parameter values.
 //! - [`Controller`]: either law, stepped by [`period::ControlCore`] through [`period::Law`].
 
 // Index loops mirror the papers' index notation (r_i, tau_cj, theta_w_ij).
 #![allow(clippy::needless_range_loop)]
 
 pub mod composite;
+pub mod defaults;
 pub mod error;
 pub mod fuzzy;
 pub mod law;

@@ -6,9 +6,11 @@
 //! - [`model`]: exact kinematics and dynamics of the fixed-base (Eq. 1) and
 //!   free-floating (Eq. 5) models.
 //! - [`plant`]: state, mode switch (ground <-> space) and the RK4 integrator.
+//! - [`defaults`]: the plant node's default parameter values.
 //! - [`stepper`]: the held torque, command timeout, sub-steps and divergence stop, as the
 //!   plant node and the offline runner step the arm.
 
+pub mod defaults;
 pub mod model;
 pub mod params;
 pub mod plant;

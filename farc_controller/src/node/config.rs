@@ -5,6 +5,7 @@
 //! descriptions and ranges. Read-only parameters can only be set at start-up
 //! (`--ros-args -p name:=value` or `--params-file`).
 
+use farc_controller::defaults;
 use farc_controller::pd::GravityLink;
 use farc_controller::trajectory::{Circle, Elbow, JointHold};
 use farc_controller::{FarcParams, FuzzyConfig, PdParams, Robustness, TrajectoryConfig};
@@ -93,18 +94,18 @@ pub fn declarations() -> Vec<ParamDecl> {
             "Gravity the controller assumes: ground or space. Only the PD baseline's gravity term follows it; the FARC law is unchanged by it (the paper's point).",
         )
         .constraints("one of: ground, space"),
-        ParamDecl::new("rate_hz", V::Integer(1000), "Control rate [Hz]; the loop sleeps to absolute deadlines.")
+        ParamDecl::new("rate_hz", V::Integer(defaults::RATE_HZ.into()), "Control rate [Hz]; the loop sleeps to absolute deadlines.")
             .integer_range(1, 20_000, 0)
             .read_only(),
         ParamDecl::new(
             "joints",
-            V::StringArray(vec!["joint1".into(), "joint2".into()]),
+            V::StringArray(defaults::joint_names(2)),
             "Joint names, in command order: /joint_states is matched by these names; data[i] of each command is for joints[i].",
         )
         .read_only(),
         ParamDecl::new(
             "state_timeout",
-            d(0.05),
+            d(defaults::STATE_TIMEOUT_S),
             "A joint state older than this [s] (by receive time) is stale: the controller then publishes zero torque until fresh state returns.",
         )
         .float_range(1e-4, 10.0, 0.0),
@@ -123,21 +124,21 @@ pub fn declarations() -> Vec<ParamDecl> {
         .read_only(),
         ParamDecl::new(
             "monitor_every",
-            V::Integer(10),
+            V::Integer(defaults::MONITOR_EVERY.into()),
             "Publish the reference and tracking error every this many control periods.",
         )
         .integer_range(1, 100_000, 0),
-        ParamDecl::new("diagnostics_period", d(1.0), "Period of /diagnostics [s].").float_range(0.01, 3600.0, 0.0),
+        ParamDecl::new("diagnostics_period", d(defaults::DIAGNOSTICS_PERIOD_S), "Period of /diagnostics [s].").float_range(0.01, 3600.0, 0.0),
         ParamDecl::new(
             "spin_margin_us",
-            V::Integer(50),
+            V::Integer(defaults::SPIN_MARGIN_US.into()),
             "Busy-wait this long before each deadline instead of sleeping [us] (wake-up precision against CPU).",
         )
         .integer_range(0, 1000, 0)
         .read_only(),
         ParamDecl::new(
             "torque_limit",
-            da(&[200.0, 200.0]),
+            da(&[defaults::TORQUE_LIMIT_NM; 2]),
             "Per-joint torque limit [N m], one per joint, as a real actuator has; 0 = no limit (the paper's setting: far from the reference the unlimited law asks for kN m).",
         )
         .float_range(0.0, big, 0.0),
@@ -182,14 +183,14 @@ pub fn declarations() -> Vec<ParamDecl> {
         // Live prediction error of the FARC model (farc_controller::prediction).
         ParamDecl::new(
             "prediction.filter_bandwidth",
-            d(20.0),
+            d(defaults::PREDICTION_FILTER_BANDWIDTH_RAD_S),
             "Bandwidth a [rad/s] of the low-pass a/(s+a) through which both the measured acceleration (as a (qd - H[qd])) and the model's U_hat + W_hat tau pass before they are compared in /diagnostics (prediction_error_rel_rms).",
         )
         .float_range(1e-3, 1e4, 0.0)
         .read_only(),
         ParamDecl::new(
             "prediction.window",
-            d(2.0),
+            d(defaults::PREDICTION_WINDOW_S),
             "Sliding window of the RMS relative prediction error in /diagnostics [s] (in control periods at rate_hz).",
         )
         .float_range(1e-3, 3600.0, 0.0)
@@ -556,17 +557,6 @@ mod tests {
         let mut expected = FarcParams::paper(2);
         expected.torque_limit = vec![200.0, 200.0];
         assert_eq!(c.farc, expected);
-    }
-
-    #[test]
-    fn the_offline_bag_writes_these_defaults() {
-        let c = Config::from_source(&store(vec![])).unwrap();
-        assert_eq!(u64::from(c.monitor_every), closed_loop::bag::MONITOR_EVERY);
-        assert_eq!(
-            c.diagnostics_period_s,
-            closed_loop::bag::DIAGNOSTICS_PERIOD_S
-        );
-        assert_eq!(c.joints, closed_loop::bag::joint_names(2));
     }
 
     #[test]

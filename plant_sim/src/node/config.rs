@@ -1,6 +1,6 @@
 //! The plant node's parameters: one declaration table and the typed configuration.
 
-use plant_sim::{ArmParams, Mode, PAPER_CIRCLE_START_Q, PAPER_CIRCLE_START_QD};
+use plant_sim::{ArmParams, Mode, PAPER_CIRCLE_START_Q, PAPER_CIRCLE_START_QD, defaults};
 use ros_node::params::{ParamDecl, ParameterStore, Validator};
 use ros2_client::ParameterValue as V;
 
@@ -34,18 +34,18 @@ pub fn declarations() -> Vec<ParamDecl> {
             "Dynamic model: ground (fixed base, gravity, Eq. 1) or space (free-floating base, no gravity, Eq. 5). Ground to space keeps q, qd and releases the base at rest; space to ground clamps the base where it is.",
         )
         .constraints("one of: ground, space"),
-        ParamDecl::new("rate_hz", V::Integer(1000), "Joint-state publication rate [Hz] (in lockstep: the period each command advances).")
+        ParamDecl::new("rate_hz", V::Integer(defaults::RATE_HZ.into()), "Joint-state publication rate [Hz] (in lockstep: the period each command advances).")
             .integer_range(1, 20_000, 0)
             .read_only(),
         ParamDecl::new(
             "max_substep",
-            V::Double(2.5e-4),
+            V::Double(defaults::MAX_SUBSTEP_S),
             "Longest RK4 step [s]; the plant integrates up to each command arrival and each publication in steps no longer than this.",
         )
         .float_range(1e-6, 0.01, 0.0),
         ParamDecl::new(
             "joints",
-            V::StringArray(vec!["joint1".into(), "joint2".into()]),
+            V::StringArray(defaults::joint_names(2)),
             "Joint names, base to tip; data[i] of a command is the torque for joints[i].",
         )
         .read_only(),
@@ -71,7 +71,7 @@ pub fn declarations() -> Vec<ParamDecl> {
         .read_only(),
         ParamDecl::new(
             "command_timeout",
-            V::Double(0.1),
+            V::Double(defaults::COMMAND_TIMEOUT_S),
             "Apply zero torque when no valid command arrived for this long [s] (wall time; not in lockstep).",
         )
         .float_range(1e-4, 3600.0, 0.0),
@@ -89,12 +89,12 @@ pub fn declarations() -> Vec<ParamDecl> {
         .read_only(),
         ParamDecl::new("publish_odometry", V::Boolean(true), "Publish the base pose and twist (nav_msgs/Odometry) in the space model."),
         ParamDecl::new("publish_end_effector", V::Boolean(true), "Publish the end-effector position (geometry_msgs/PointStamped, arm base frame)."),
-        ParamDecl::new("aux_every", V::Integer(10), "Publish odometry and end effector every this many state publications.")
+        ParamDecl::new("aux_every", V::Integer(defaults::AUX_EVERY.into()), "Publish odometry and end effector every this many state publications.")
             .integer_range(1, 100_000, 0),
-        ParamDecl::new("diagnostics_period", V::Double(1.0), "Period of /diagnostics [s] (wall time).").float_range(0.01, 3600.0, 0.0),
+        ParamDecl::new("diagnostics_period", V::Double(defaults::DIAGNOSTICS_PERIOD_S), "Period of /diagnostics [s] (wall time).").float_range(0.01, 3600.0, 0.0),
         ParamDecl::new(
             "max_joint_velocity",
-            V::Double(100.0),
+            V::Double(defaults::MAX_JOINT_VELOCITY_RAD_S),
             "A joint rate beyond this [rad/s] means the closed loop has diverged: the simulation stops the arm (all rates zero, angles wrapped to (-pi, pi]) and reports it in diagnostics, so that a controller can recover.",
         )
         .float_range(1e-3, 1e6, 0.0),
@@ -232,18 +232,6 @@ pub fn validator() -> Validator {
 mod tests {
     use super::*;
     use ros_node::params::accept_all;
-
-    #[test]
-    fn the_offline_bag_writes_these_defaults() {
-        let store = ParameterStore::new(declarations(), vec![], &accept_all()).unwrap();
-        let c = Config::build(&store, &[]).unwrap();
-        assert_eq!(u64::from(c.aux_every), closed_loop::bag::AUX_EVERY);
-        assert_eq!(
-            c.diagnostics_period_s,
-            closed_loop::bag::DIAGNOSTICS_PERIOD_S
-        );
-        assert_eq!(c.joints, closed_loop::bag::joint_names(2));
-    }
 
     #[test]
     fn defaults_and_rejections() {
