@@ -3,6 +3,7 @@
 use plant_sim::{ArmParams, Mode, PAPER_CIRCLE_START_Q, PAPER_CIRCLE_START_QD, defaults};
 use ros_node::params::{ParamDecl, ParameterStore, Validator};
 use ros2_client::ParameterValue as V;
+use std::sync::{Arc, Mutex};
 
 /// The typed configuration.
 #[derive(Debug, Clone, PartialEq)]
@@ -126,9 +127,43 @@ fn get(store: &ParameterStore, changes: &[(String, V)], name: &str) -> Option<V>
         .or_else(|| store.get(name))
 }
 
+/// The arm file, read and parsed once. `arm_file` is read-only, so the path given at start-up
+/// is the only one the node sees; every later build (a parameter set, the simulation's
+/// reconfiguration after it) uses the arm read then, whatever has become of the file since
+/// (deleted or edited, it neither refuses a `gravity_mode` switch nor changes the model).
+#[derive(Debug, Default)]
+pub struct ArmFile {
+    read: Mutex<Option<(String, ArmParams)>>,
+}
+
+impl ArmFile {
+    /// The arm of `path` (the paper's Table 1 arm for an empty path), read on the first call
+    /// for that path; an error (unreadable, invalid) is not remembered.
+    pub fn load(&self, path: &str) -> Result<ArmParams, String> {
+        if path.is_empty() {
+            return Ok(ArmParams::paper());
+        }
+        let mut read = self.read.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((p, arm)) = read.as_ref()
+            && p == path
+        {
+            return Ok(arm.clone());
+        }
+        let text = std::fs::read_to_string(path).map_err(|e| format!("arm_file '{path}': {e}"))?;
+        let arm = ArmParams::from_toml_str(&text).map_err(|e| format!("arm_file '{path}': {e}"))?;
+        *read = Some((path.to_string(), arm.clone()));
+        Ok(arm)
+    }
+}
+
 impl Config {
-    /// Build and validate the configuration from the store with `changes` on top.
-    pub fn build(store: &ParameterStore, changes: &[(String, V)]) -> Result<Config, String> {
+    /// Build and validate the configuration from the store with `changes` on top; the arm
+    /// comes from `arm_file` (read once).
+    pub fn build(
+        store: &ParameterStore,
+        changes: &[(String, V)],
+        arm_file: &ArmFile,
+    ) -> Result<Config, String> {
         let g = |name: &str| get(store, changes, name);
         let f = |name: &str| match g(name) {
             Some(V::Double(v)) => Ok(v),
@@ -163,12 +198,7 @@ impl Config {
             }
         };
         let mut arm = match g("arm_file") {
-            Some(V::String(path)) if path.is_empty() => ArmParams::paper(),
-            Some(V::String(path)) => {
-                let text = std::fs::read_to_string(&path)
-                    .map_err(|e| format!("arm_file '{path}': {e}"))?;
-                ArmParams::from_toml_str(&text).map_err(|e| format!("arm_file '{path}': {e}"))?
-            }
+            Some(V::String(path)) => arm_file.load(&path)?,
             other => return Err(format!("arm_file must be a string, got {other:?}")),
         };
         let gravity = arr(g("gravity"), "gravity")?;
@@ -224,8 +254,8 @@ impl Config {
 }
 
 /// Accept a change only if the configuration it leads to is valid.
-pub fn validator() -> Validator {
-    Box::new(|store, changes| Config::build(store, changes).map(|_| ()))
+pub fn validator(arm_file: Arc<ArmFile>) -> Validator {
+    Box::new(move |store, changes| Config::build(store, changes, &arm_file).map(|_| ()))
 }
 
 #[cfg(test)]
@@ -236,18 +266,63 @@ mod tests {
     #[test]
     fn defaults_and_rejections() {
         let store = ParameterStore::new(declarations(), vec![], &accept_all()).unwrap();
-        let c = Config::build(&store, &[]).unwrap();
+        let arm_file = ArmFile::default();
+        let c = Config::build(&store, &[], &arm_file).unwrap();
         assert_eq!(c.arm, ArmParams::paper());
         assert_eq!(c.gravity_mode, Mode::Ground);
-        let bad = Config::build(&store, &[("gravity_mode".into(), V::String("moon".into()))])
-            .unwrap_err();
+        let bad = Config::build(
+            &store,
+            &[("gravity_mode".into(), V::String("moon".into()))],
+            &arm_file,
+        )
+        .unwrap_err();
         assert!(bad.contains("moon"), "{bad}");
         let bad = Config::build(
             &store,
             &[("joints".into(), V::StringArray(vec!["a".into()]))],
+            &arm_file,
         )
         .unwrap_err();
         assert!(bad.contains("joints"), "{bad}");
+    }
+
+    /// The arm file is read once: deleted, then edited, after start-up, it neither refuses
+    /// a later `gravity_mode` switch nor changes the model; an unreadable path is an error
+    /// that names it.
+    #[test]
+    fn the_arm_file_is_read_once_and_a_later_switch_uses_the_arm_read_then() {
+        let dir = std::env::temp_dir().join(format!("plant_sim_arm_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("arm.toml");
+        let text = include_str!("../../config/paper_arm.toml");
+        let heavier = text.replacen("mass = 3.0", "mass = 4.5", 1);
+        assert_ne!(heavier, text, "the test edits the second link's mass");
+        std::fs::write(&path, text).unwrap();
+        let overrides = vec![(
+            "arm_file".to_string(),
+            V::String(path.display().to_string()),
+        )];
+        let arm_file = Arc::new(ArmFile::default());
+        let store =
+            ParameterStore::new(declarations(), overrides, &validator(Arc::clone(&arm_file)))
+                .unwrap();
+        let at_start = Config::build(&store, &[], &arm_file).unwrap().arm;
+        std::fs::remove_file(&path).unwrap();
+        let switch = [("gravity_mode".to_string(), V::String("space".into()))];
+        let after_delete = Config::build(&store, &switch, &arm_file).unwrap();
+        assert_eq!(after_delete.arm, at_start);
+        assert_eq!(after_delete.gravity_mode, Mode::Space);
+        std::fs::write(&path, &heavier).unwrap();
+        assert_eq!(
+            Config::build(&store, &switch, &arm_file).unwrap().arm,
+            at_start
+        );
+        let fresh = ArmFile::default();
+        assert_ne!(fresh.load(&path.display().to_string()).unwrap(), at_start);
+        let missing = dir.join("missing.toml").display().to_string();
+        let err = fresh.load(&missing).unwrap_err();
+        assert!(err.contains(&missing), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -24,18 +24,21 @@ const HELP: &str = "plant_sim: the simulated arm.\nUsage: plant_sim [--ros-args 
 
 fn main() -> Result<()> {
     ros_node::bootstrap::init_logging();
+    // Read once, by the start-up validation; every later build uses that arm.
+    let arm_file = Arc::new(config::ArmFile::default());
     let Start::Run(mut s) = ros_node::bootstrap::start(
         DEFAULT_NAME,
         HELP,
         config::declarations(),
-        config::validator(),
+        config::validator(Arc::clone(&arm_file)),
     )?
     else {
         return Ok(());
     };
     let store = Arc::clone(&s.store);
     let changes = s.changes.take().expect("fresh start");
-    let cfg = config::Config::build(&store, &[]).map_err(|e| anyhow::anyhow!("parameters: {e}"))?;
+    let cfg = config::Config::build(&store, &[], &arm_file)
+        .map_err(|e| anyhow::anyhow!("parameters: {e}"))?;
     let command_qos = if cfg.lockstep {
         topics::LOCKSTEP_READER
     } else {
@@ -101,7 +104,7 @@ fn main() -> Result<()> {
         if cfg.lockstep { ", lockstep" } else { "" }
     );
     let lockstep = cfg.lockstep;
-    let mut sim = sim::Sim::new(cfg, io, counters, s.node.fully_qualified_name())?;
+    let mut sim = sim::Sim::new(cfg, arm_file, io, counters, s.node.fully_qualified_name())?;
     let stop2 = Arc::clone(&stop);
     let handle = std::thread::Builder::new()
         .name("plant_sim".into())

@@ -25,7 +25,7 @@ use ros_node::topic::CountedPublisher;
 use ros2_client::{Gid, Subscription};
 use tokio::sync::mpsc::UnboundedReceiver;
 
-use crate::config::Config;
+use crate::config::{ArmFile, Config};
 
 /// Most joints (fixed-size command buffers).
 pub const MAX_JOINTS: usize = 16;
@@ -173,6 +173,8 @@ fn stepper_params(cfg: &Config) -> StepperParams {
 /// The simulation and its bookkeeping.
 pub struct Sim {
     pub cfg: Config,
+    /// The arm file as read at start-up (`Config::build` on a parameter change).
+    arm_file: Arc<ArmFile>,
     pub io: Io,
     /// The arm, its held torque, the command timeout and the divergence stop.
     pub stepper: Stepper,
@@ -196,12 +198,19 @@ fn quat_z(theta: f64) -> Quaternion {
 }
 
 impl Sim {
-    pub fn new(cfg: Config, io: Io, counters: Arc<Counters>, hardware_id: String) -> Result<Self> {
+    pub fn new(
+        cfg: Config,
+        arm_file: Arc<ArmFile>,
+        io: Io,
+        counters: Arc<Counters>,
+        hardware_id: String,
+    ) -> Result<Self> {
         let mut plant = Plant::new(cfg.arm.clone(), cfg.gravity_mode)?;
         plant.reset(&cfg.initial_positions, &cfg.initial_velocities)?;
         Ok(Sim {
             stepper: Stepper::new(plant, stepper_params(&cfg)),
             cfg,
+            arm_file,
             io,
             counters,
             hardware_id,
@@ -224,7 +233,7 @@ impl Sim {
         if !any {
             return;
         }
-        match Config::build(store, &[]) {
+        match Config::build(store, &[], &self.arm_file) {
             Ok(cfg) => {
                 if cfg.gravity_mode != self.stepper.plant().mode() {
                     log::info!(
