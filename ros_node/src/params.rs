@@ -66,6 +66,9 @@ use ros2_client::{
 };
 use tokio::sync::mpsc;
 
+/// The value type of every parameter (ros2-client's `rcl_interfaces/msg/ParameterValue`).
+pub use ros2_client::ParameterValue as Value;
+
 // The service and event QoS and the event topic live with every other topic and QoS.
 pub use msgs::topics::{
     PARAMETER_EVENTS as PARAMETER_EVENTS_TOPIC, PARAMETER_EVENTS_QOS, SERVICE_QOS,
@@ -339,6 +342,190 @@ impl ParamDecl {
         self.descriptor.additional_constraints = text.to_string();
         self
     }
+}
+
+/// A Rust type that a parameter of one ROS 2 type reads into and writes from (the field
+/// types of a [`declare_parameters!`] table).
+pub trait ParamKind: Sized {
+    /// The value a default of this type is declared with.
+    fn to_value(&self) -> ParameterValue;
+    /// The value of parameter `name` as this type; the error names the parameter and the
+    /// type it must have (an integer is accepted for a double, as rclcpp does not).
+    fn from_value(name: &str, value: Option<ParameterValue>) -> Result<Self, String>;
+}
+
+fn wrong_type(name: &str, what: &str, got: &Option<ParameterValue>) -> String {
+    format!("parameter '{name}' must be {what}, got {got:?}")
+}
+
+impl ParamKind for f64 {
+    fn to_value(&self) -> ParameterValue {
+        ParameterValue::Double(*self)
+    }
+    fn from_value(name: &str, value: Option<ParameterValue>) -> Result<Self, String> {
+        match value {
+            Some(ParameterValue::Double(v)) => Ok(v),
+            Some(ParameterValue::Integer(v)) => Ok(v as f64),
+            other => Err(wrong_type(name, "a double", &other)),
+        }
+    }
+}
+
+impl ParamKind for i64 {
+    fn to_value(&self) -> ParameterValue {
+        ParameterValue::Integer(*self)
+    }
+    fn from_value(name: &str, value: Option<ParameterValue>) -> Result<Self, String> {
+        match value {
+            Some(ParameterValue::Integer(v)) => Ok(v),
+            other => Err(wrong_type(name, "an integer", &other)),
+        }
+    }
+}
+
+impl ParamKind for bool {
+    fn to_value(&self) -> ParameterValue {
+        ParameterValue::Boolean(*self)
+    }
+    fn from_value(name: &str, value: Option<ParameterValue>) -> Result<Self, String> {
+        match value {
+            Some(ParameterValue::Boolean(v)) => Ok(v),
+            other => Err(wrong_type(name, "a bool", &other)),
+        }
+    }
+}
+
+impl ParamKind for String {
+    fn to_value(&self) -> ParameterValue {
+        ParameterValue::String(self.clone())
+    }
+    fn from_value(name: &str, value: Option<ParameterValue>) -> Result<Self, String> {
+        match value {
+            Some(ParameterValue::String(v)) => Ok(v),
+            other => Err(wrong_type(name, "a string", &other)),
+        }
+    }
+}
+
+impl ParamKind for Vec<f64> {
+    fn to_value(&self) -> ParameterValue {
+        ParameterValue::DoubleArray(self.clone())
+    }
+    fn from_value(name: &str, value: Option<ParameterValue>) -> Result<Self, String> {
+        match value {
+            Some(ParameterValue::DoubleArray(v)) => Ok(v),
+            Some(ParameterValue::IntegerArray(v)) => Ok(v.into_iter().map(|x| x as f64).collect()),
+            other => Err(wrong_type(name, "a double array", &other)),
+        }
+    }
+}
+
+impl ParamKind for Vec<i64> {
+    fn to_value(&self) -> ParameterValue {
+        ParameterValue::IntegerArray(self.clone())
+    }
+    fn from_value(name: &str, value: Option<ParameterValue>) -> Result<Self, String> {
+        match value {
+            Some(ParameterValue::IntegerArray(v)) => Ok(v),
+            other => Err(wrong_type(name, "an integer array", &other)),
+        }
+    }
+}
+
+impl ParamKind for Vec<String> {
+    fn to_value(&self) -> ParameterValue {
+        ParameterValue::StringArray(self.clone())
+    }
+    fn from_value(name: &str, value: Option<ParameterValue>) -> Result<Self, String> {
+        match value {
+            Some(ParameterValue::StringArray(v)) => Ok(v),
+            other => Err(wrong_type(name, "a string array", &other)),
+        }
+    }
+}
+
+/// A node's parameters, declared once: each row gives the field, its Rust type
+/// ([`ParamKind`]), the parameter's name, its default (of the field's type), its
+/// description, then any of [`ParamDecl`]'s modifiers (`.read_only()`, `.float_range(..)`,
+/// `.integer_range(..)`, `.constraints(..)`), in the spirit of ros2_controllers'
+/// `generate_parameter_library` YAML. It generates
+///
+/// - the struct `$Params` with one public field per row, the parameters' values as typed;
+/// - `$Params::declarations()`: the declaration table (descriptions, ranges, read-only
+///   flags; `ros2 param describe` shows them and [`markdown_table`] prints them);
+/// - `$Params::read(get)`: every value from a lookup (the store, or the store with proposed
+///   changes on top), each checked for its type, the error naming the parameter;
+/// - `$Params::defaults()`: the declared defaults, typed;
+/// - the module `$names` with one `&str` constant per row, named as the field, so that
+///   code that needs a parameter's name (a test's override, a change handler) spells it
+///   through the table.
+///
+/// ```
+/// ros_node::declare_parameters! {
+///     /// The example's parameters.
+///     pub struct Params, mod names {
+///         rate_hz: i64 = ("rate_hz", 1000, "Loop rate [Hz].").integer_range(1, 20_000, 0).read_only();
+///         gain: f64 = ("controller.gain", 2.5, "Proportional gain.");
+///     }
+/// }
+/// let decls = Params::declarations();
+/// assert_eq!(decls[1].descriptor.name, names::gain);
+/// assert!(decls[0].descriptor.read_only);
+/// let p = Params::read(&|n: &str| decls.iter().find(|d| d.descriptor.name == n).map(|d| d.default.clone())).unwrap();
+/// assert_eq!(p, Params::defaults());
+/// assert_eq!(p.gain, 2.5);
+/// ```
+#[macro_export]
+macro_rules! declare_parameters {
+    (
+        $(#[$meta:meta])*
+        $vis:vis struct $Params:ident, mod $names:ident {
+            $(
+                $(#[$fmeta:meta])*
+                $field:ident : $ty:ty = ($name:expr, $default:expr, $desc:expr $(,)?)
+                    $( . $modifier:ident ( $($arg:expr),* ) )* ;
+            )*
+        }
+    ) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, PartialEq)]
+        $vis struct $Params {
+            $( $(#[$fmeta])* pub $field: $ty, )*
+        }
+
+        impl $Params {
+            /// The declaration table, in declaration order.
+            pub fn declarations() -> ::std::vec::Vec<$crate::params::ParamDecl> {
+                ::std::vec![$(
+                    $crate::params::ParamDecl::new(
+                        $name,
+                        $crate::params::ParamKind::to_value(&{ let v: $ty = $default; v }),
+                        $desc,
+                    ) $( . $modifier ( $($arg),* ) )*
+                ),*]
+            }
+
+            /// Every parameter's value from `get` (by name), checked for its type.
+            pub fn read(
+                get: &dyn Fn(&str) -> ::std::option::Option<$crate::params::Value>,
+            ) -> ::std::result::Result<Self, ::std::string::String> {
+                ::std::result::Result::Ok(Self {
+                    $( $field: $crate::params::ParamKind::from_value($name, get($name))?, )*
+                })
+            }
+
+            /// The declared defaults.
+            pub fn defaults() -> Self {
+                Self { $( $field: $default, )* }
+            }
+        }
+
+        /// The parameters' names, one constant per field of the table.
+        #[allow(non_upper_case_globals, dead_code)]
+        $vis mod $names {
+            $( pub const $field: &str = $name; )*
+        }
+    };
 }
 
 /// The node's own check of proposed values, after the built-in ones (declared, writable,

@@ -25,99 +25,96 @@ pub struct Config {
     pub max_joint_velocity: f64,
 }
 
-/// The declaration table.
-pub fn declarations() -> Vec<ParamDecl> {
-    let g = ArmParams::paper().gravity;
-    vec![
-        ParamDecl::new(
+ros_node::declare_parameters! {
+    /// The plant node's parameters as declared (names, types, defaults, ranges,
+    /// descriptions: the only place they are spelled), read as typed values; [`Config`]
+    /// is built and validated from them.
+    pub struct Params, mod names {
+        gravity_mode: String = (
             "gravity_mode",
-            V::String("ground".into()),
+            Mode::Ground.to_string(),
             "Dynamic model: ground (fixed base, gravity, Eq. 1) or space (free-floating base, no gravity, Eq. 5). Ground to space keeps q, qd and releases the base at rest; space to ground clamps the base where it is.",
         )
-        .constraints("one of: ground, space"),
-        ParamDecl::new("rate_hz", V::Integer(defaults::RATE_HZ.into()), "Joint-state publication rate [Hz] (in lockstep: the period each command advances).")
+        .constraints("one of: ground, space");
+        rate_hz: i64 = ("rate_hz", defaults::RATE_HZ.into(), "Joint-state publication rate [Hz] (in lockstep: the period each command advances).")
             .integer_range(1, 20_000, 0)
-            .read_only(),
-        ParamDecl::new(
+            .read_only();
+        max_substep: f64 = (
             "max_substep",
-            V::Double(defaults::MAX_SUBSTEP_S),
+            defaults::MAX_SUBSTEP_S,
             "Longest RK4 step [s]; the plant integrates up to each command arrival and each publication in steps no longer than this.",
         )
-        .float_range(1e-6, 0.01, 0.0),
-        ParamDecl::new(
+        .float_range(1e-6, 0.01, 0.0);
+        joints: Vec<String> = (
             "joints",
-            V::StringArray(defaults::joint_names(2)),
+            defaults::joint_names(2),
             "Joint names, base to tip; data[i] of a command is the torque for joints[i].",
         )
-        .read_only(),
-        ParamDecl::new(
+        .read_only();
+        arm_file: String = (
             "arm_file",
-            V::String(String::new()),
+            String::new(),
             "Arm parameters (TOML, format of plant_sim/config/paper_arm.toml); empty = the paper's Table 1 arm.",
         )
-        .read_only(),
-        ParamDecl::new("gravity", V::DoubleArray(g.to_vec()), "Gravity of the ground model in the inertial frame [m/s^2]; overrides the arm file.")
-            .read_only(),
-        ParamDecl::new(
+        .read_only();
+        gravity: Vec<f64> = ("gravity", ArmParams::paper().gravity.to_vec(), "Gravity of the ground model in the inertial frame [m/s^2]; overrides the arm file.")
+            .read_only();
+        initial_positions: Vec<f64> = (
             "initial_positions",
-            V::DoubleArray(PAPER_CIRCLE_START_Q.to_vec()),
+            PAPER_CIRCLE_START_Q.to_vec(),
             "Initial joint angles [rad] (default: the start of the Table 2 circle).",
         )
-        .read_only(),
-        ParamDecl::new(
+        .read_only();
+        initial_velocities: Vec<f64> = (
             "initial_velocities",
-            V::DoubleArray(PAPER_CIRCLE_START_QD.to_vec()),
+            PAPER_CIRCLE_START_QD.to_vec(),
             "Initial joint rates [rad/s] (default: the start of the Table 2 circle).",
         )
-        .read_only(),
-        ParamDecl::new(
+        .read_only();
+        command_timeout: f64 = (
             "command_timeout",
-            V::Double(defaults::COMMAND_TIMEOUT_S),
+            defaults::COMMAND_TIMEOUT_S,
             "Apply zero torque when no valid command arrived for this long [s] (wall time; not in lockstep).",
         )
-        .float_range(1e-4, 3600.0, 0.0),
-        ParamDecl::new(
+        .float_range(1e-4, 3600.0, 0.0);
+        lockstep: bool = (
             "lockstep",
-            V::Boolean(false),
+            false,
             "Simulate in lockstep: publish /clock and the state, wait for one command, advance exactly one period.",
         )
-        .read_only(),
-        ParamDecl::new(
+        .read_only();
+        wait_for_first_command: bool = (
             "wait_for_first_command",
-            V::Boolean(true),
+            true,
             "Hold the arm at its initial state (simulated time frozen) until the first valid command arrives, as brakes released when a controller starts.",
         )
-        .read_only(),
-        ParamDecl::new("publish_odometry", V::Boolean(true), "Publish the base pose and twist (nav_msgs/Odometry) in the space model."),
-        ParamDecl::new("publish_end_effector", V::Boolean(true), "Publish the end-effector position (geometry_msgs/PointStamped, arm base frame)."),
-        ParamDecl::new("aux_every", V::Integer(defaults::AUX_EVERY.into()), "Publish odometry and end effector every this many state publications.")
-            .integer_range(1, 100_000, 0),
-        ParamDecl::new("diagnostics_period", V::Double(defaults::DIAGNOSTICS_PERIOD_S), "Period of /diagnostics [s] (wall time).").float_range(0.01, 3600.0, 0.0),
-        ParamDecl::new(
+        .read_only();
+        publish_odometry: bool = ("publish_odometry", true, "Publish the base pose and twist (nav_msgs/Odometry) in the space model.");
+        publish_end_effector: bool = ("publish_end_effector", true, "Publish the end-effector position (geometry_msgs/PointStamped, arm base frame).");
+        aux_every: i64 = ("aux_every", defaults::AUX_EVERY.into(), "Publish odometry and end effector every this many state publications.")
+            .integer_range(1, 100_000, 0);
+        diagnostics_period: f64 = ("diagnostics_period", defaults::DIAGNOSTICS_PERIOD_S, "Period of /diagnostics [s] (wall time).").float_range(0.01, 3600.0, 0.0);
+        max_joint_velocity: f64 = (
             "max_joint_velocity",
-            V::Double(defaults::MAX_JOINT_VELOCITY_RAD_S),
+            defaults::MAX_JOINT_VELOCITY_RAD_S,
             "A joint rate beyond this [rad/s] means the closed loop has diverged: the simulation stops the arm (all rates zero, angles wrapped to (-pi, pi]) and reports it in diagnostics, so that a controller can recover.",
         )
-        .float_range(1e-3, 1e6, 0.0),
-        ParamDecl::new(
+        .float_range(1e-3, 1e6, 0.0);
+        use_sim_time: bool = (
             "use_sim_time",
-            V::Boolean(false),
+            false,
             "Accepted for launch-file compatibility (rclcpp nodes all declare it) and ignored: the plant is the clock source.",
         )
-        .read_only(),
-    ]
-}
-
-fn arr(v: Option<V>, name: &str) -> Result<Vec<f64>, String> {
-    match v {
-        Some(V::DoubleArray(a)) => Ok(a),
-        Some(V::IntegerArray(a)) => Ok(a.into_iter().map(|x| x as f64).collect()),
-        other => Err(format!(
-            "parameter '{name}' must be a double array, got {other:?}"
-        )),
+        .read_only();
     }
 }
 
+/// The declaration table ([`Params`]).
+pub fn declarations() -> Vec<ParamDecl> {
+    Params::declarations()
+}
+
+/// The store with `changes` on top.
 fn get(store: &ParameterStore, changes: &[(String, V)], name: &str) -> Option<V> {
     changes
         .iter()
@@ -125,6 +122,10 @@ fn get(store: &ParameterStore, changes: &[(String, V)], name: &str) -> Option<V>
         .find(|(n, _)| n == name)
         .map(|(_, v)| v.clone())
         .or_else(|| store.get(name))
+}
+
+fn count(name: &str, v: i64) -> Result<u32, String> {
+    u32::try_from(v).map_err(|_| format!("parameter '{name}' out of range"))
 }
 
 /// The arm file, read and parsed once. `arm_file` is read-only, so the path given at start-up
@@ -164,44 +165,16 @@ impl Config {
         changes: &[(String, V)],
         arm_file: &ArmFile,
     ) -> Result<Config, String> {
-        let g = |name: &str| get(store, changes, name);
-        let f = |name: &str| match g(name) {
-            Some(V::Double(v)) => Ok(v),
-            other => Err(format!(
-                "parameter '{name}' must be a double, got {other:?}"
-            )),
-        };
-        let i = |name: &str| match g(name) {
-            Some(V::Integer(v)) => {
-                u32::try_from(v).map_err(|_| format!("parameter '{name}' out of range"))
-            }
-            other => Err(format!(
-                "parameter '{name}' must be an integer, got {other:?}"
-            )),
-        };
-        let b = |name: &str| match g(name) {
-            Some(V::Boolean(v)) => Ok(v),
-            other => Err(format!("parameter '{name}' must be a bool, got {other:?}")),
-        };
-        let gravity_mode: Mode = match g("gravity_mode") {
-            Some(V::String(s)) => s.parse().map_err(|_: plant_sim::PlantError| {
-                format!("gravity_mode must be 'ground' or 'space', got '{s}'")
-            })?,
-            other => return Err(format!("gravity_mode must be a string, got {other:?}")),
-        };
-        let joints = match g("joints") {
-            Some(V::StringArray(j)) => j,
-            other => {
-                return Err(format!(
-                    "parameter 'joints' must be a string array, got {other:?}"
-                ));
-            }
-        };
-        let mut arm = match g("arm_file") {
-            Some(V::String(path)) => arm_file.load(&path)?,
-            other => return Err(format!("arm_file must be a string, got {other:?}")),
-        };
-        let gravity = arr(g("gravity"), "gravity")?;
+        let p = Params::read(&|name| get(store, changes, name))?;
+        let gravity_mode: Mode = p.gravity_mode.parse().map_err(|_: plant_sim::PlantError| {
+            format!(
+                "gravity_mode must be 'ground' or 'space', got '{}'",
+                p.gravity_mode
+            )
+        })?;
+        let joints = p.joints;
+        let mut arm = arm_file.load(&p.arm_file)?;
+        let gravity = p.gravity;
         if gravity.len() != 2 {
             return Err(format!(
                 "parameter 'gravity' needs 2 values [gx, gy], got {}",
@@ -224,9 +197,11 @@ impl Config {
         {
             return Err(format!("parameter 'joints' names '{dup}' twice"));
         }
-        let q0 = arr(g("initial_positions"), "initial_positions")?;
-        let qd0 = arr(g("initial_velocities"), "initial_velocities")?;
-        for (name, v) in [("initial_positions", &q0), ("initial_velocities", &qd0)] {
+        let (q0, qd0) = (p.initial_positions, p.initial_velocities);
+        for (name, v) in [
+            (names::initial_positions, &q0),
+            (names::initial_velocities, &qd0),
+        ] {
             if v.len() != n || v.iter().any(|x| !x.is_finite()) {
                 return Err(format!(
                     "parameter '{name}' needs {n} finite values, got {v:?}"
@@ -235,20 +210,20 @@ impl Config {
         }
         Ok(Config {
             gravity_mode,
-            rate_hz: i("rate_hz")?,
-            max_substep_s: f("max_substep")?,
+            rate_hz: count(names::rate_hz, p.rate_hz)?,
+            max_substep_s: p.max_substep,
             joints,
             arm,
             initial_positions: q0,
             initial_velocities: qd0,
-            command_timeout_s: f("command_timeout")?,
-            lockstep: b("lockstep")?,
-            wait_for_first_command: b("wait_for_first_command")?,
-            publish_odometry: b("publish_odometry")?,
-            publish_end_effector: b("publish_end_effector")?,
-            aux_every: i("aux_every")?,
-            diagnostics_period_s: f("diagnostics_period")?,
-            max_joint_velocity: f("max_joint_velocity")?,
+            command_timeout_s: p.command_timeout,
+            lockstep: p.lockstep,
+            wait_for_first_command: p.wait_for_first_command,
+            publish_odometry: p.publish_odometry,
+            publish_end_effector: p.publish_end_effector,
+            aux_every: count(names::aux_every, p.aux_every)?,
+            diagnostics_period_s: p.diagnostics_period,
+            max_joint_velocity: p.max_joint_velocity,
         })
     }
 }
@@ -272,14 +247,14 @@ mod tests {
         assert_eq!(c.gravity_mode, Mode::Ground);
         let bad = Config::build(
             &store,
-            &[("gravity_mode".into(), V::String("moon".into()))],
+            &[(names::gravity_mode.into(), V::String("moon".into()))],
             &arm_file,
         )
         .unwrap_err();
         assert!(bad.contains("moon"), "{bad}");
         let bad = Config::build(
             &store,
-            &[("joints".into(), V::StringArray(vec!["a".into()]))],
+            &[(names::joints.into(), V::StringArray(vec!["a".into()]))],
             &arm_file,
         )
         .unwrap_err();
@@ -299,7 +274,7 @@ mod tests {
         assert_ne!(heavier, text, "the test edits the second link's mass");
         std::fs::write(&path, text).unwrap();
         let overrides = vec![(
-            "arm_file".to_string(),
+            names::arm_file.to_string(),
             V::String(path.display().to_string()),
         )];
         let arm_file = Arc::new(ArmFile::default());
@@ -308,7 +283,7 @@ mod tests {
                 .unwrap();
         let at_start = Config::build(&store, &[], &arm_file).unwrap().arm;
         std::fs::remove_file(&path).unwrap();
-        let switch = [("gravity_mode".to_string(), V::String("space".into()))];
+        let switch = [(names::gravity_mode.to_string(), V::String("space".into()))];
         let after_delete = Config::build(&store, &switch, &arm_file).unwrap();
         assert_eq!(after_delete.arm, at_start);
         assert_eq!(after_delete.gravity_mode, Mode::Space);
