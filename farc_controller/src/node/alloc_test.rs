@@ -25,7 +25,7 @@ use ros_node::timing::{LoopTimer, Tick};
 use ros2_client::ParameterValue as V;
 use triple_buffer::triple_buffer;
 
-use crate::config::{Config, declarations};
+use crate::config::{Config, declarations, names};
 use crate::control::{
     CommandMsg, ControlLoop, Counters, LoopIo, MonitorMsg, StateSample, diagnostics_message,
 };
@@ -41,8 +41,8 @@ fn one_loop_iteration_allocates_nothing_on_our_side() {
     let store = ParameterStore::new(
         declarations(),
         vec![
-            ("diagnostics_period".into(), V::Double(0.01)),
-            ("monitor_every".into(), V::Integer(10)),
+            (names::diagnostics_period.into(), V::Double(0.01)),
+            (names::monitor_every.into(), V::Integer(10)),
         ],
         &accept_all(),
     )

@@ -27,11 +27,53 @@ pub enum ControllerKind {
     Pd,
 }
 
+impl ControllerKind {
+    /// Every kind, in the order the `controller` parameter lists them.
+    pub const ALL: [ControllerKind; 4] = [
+        ControllerKind::FarcLearning,
+        ControllerKind::Farc,
+        ControllerKind::FarcPrinted,
+        ControllerKind::Pd,
+    ];
+
+    /// Its value of the `controller` parameter (and of the `controller` diagnostic).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ControllerKind::Farc => "farc",
+            ControllerKind::FarcPrinted => "farc-printed",
+            ControllerKind::FarcLearning => "farc-learning",
+            ControllerKind::Pd => "pd",
+        }
+    }
+
+    /// The kind named `s`, if any.
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.as_str() == s)
+    }
+}
+
 /// The controller's own belief about gravity; only the PD baseline's gravity term uses it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum GravityMode {
     Ground,
     Space,
+}
+
+impl GravityMode {
+    /// Its value of the `gravity_mode` parameter (and diagnostic).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            GravityMode::Ground => "ground",
+            GravityMode::Space => "space",
+        }
+    }
+
+    /// The mode named `s`, if any.
+    pub fn parse(s: &str) -> Option<Self> {
+        [GravityMode::Ground, GravityMode::Space]
+            .into_iter()
+            .find(|m| m.as_str() == s)
+    }
 }
 
 /// What starts a control step in real time.
@@ -67,174 +109,170 @@ pub struct Config {
     pub trajectory: TrajectoryConfig,
 }
 
-fn d(v: f64) -> V {
-    V::Double(v)
-}
-fn da(v: &[f64]) -> V {
-    V::DoubleArray(v.to_vec())
-}
-fn s(v: &str) -> V {
-    V::String(v.to_string())
-}
+/// The largest value of the unbounded ranges.
+const BIG: f64 = 1e9;
 
-/// The declaration table. Defaults: Table 2 of the paper with the default robust variant
-/// (`docs/paper-notes.md`), the Table 2 circle, the paper's PD.
-pub fn declarations() -> Vec<ParamDecl> {
-    let f = FarcParams::paper(2);
-    let r = &f.robustness;
-    let pd = PdParams::paper();
-    let c = Circle::default();
-    let big = 1e9;
-    vec![
-        ParamDecl::new("controller", s("farc-learning"), "Control law: farc-learning (the default: composite adaptation on the prediction error, W_hat kept positive definite, fuzzy sets over the trajectory's range, beta Lambda = 2000 N m/rad: docs/paper-notes.md, L1-L11; the farc.* and fuzzy.* parameters do not apply), farc (fuzzy adaptive robust with Table 2's gains, bounded by construction; beta Lambda = 25 000 N m/rad chatters at the torque limit after the thread stalls of a machine without real-time scheduling, L11), farc-printed (Eqs. 29-34 exactly as printed, Table 2's epsilon = 0.001, no projections; farc.delta_min, eps_hat_max, theta_max, theta_leakage, freeze_when_saturated and epsilon do not apply) or pd (the paper's PD baseline).")
-            .constraints("one of: farc-learning, farc, farc-printed, pd"),
-        ParamDecl::new(
+ros_node::declare_parameters! {
+    /// The controller node's parameters as declared (names, types, defaults, ranges,
+    /// descriptions: the only place they are spelled), read as typed values; [`Config`] is
+    /// built and validated from them. Defaults: the learning variant on the Table 2 circle;
+    /// the `farc.*` gains are Table 2's with the bounded variant's departures
+    /// (`docs/paper-notes.md`); the paper's PD.
+    pub struct Params, mod names {
+        controller: String = ("controller", ControllerKind::FarcLearning.as_str().to_string(), "Control law: farc-learning (the default: composite adaptation on the prediction error, W_hat kept positive definite, fuzzy sets over the trajectory's range, beta Lambda = 2000 N m/rad: docs/paper-notes.md, L1-L11; the farc.* and fuzzy.* parameters do not apply), farc (fuzzy adaptive robust with Table 2's gains, bounded by construction; beta Lambda = 25 000 N m/rad chatters at the torque limit after the thread stalls of a machine without real-time scheduling, L11), farc-printed (Eqs. 29-34 exactly as printed, Table 2's epsilon = 0.001, no projections; farc.delta_min, eps_hat_max, theta_max, theta_leakage, freeze_when_saturated and epsilon do not apply) or pd (the paper's PD baseline).")
+            .constraints("one of: farc-learning, farc, farc-printed, pd");
+        gravity_mode: String = (
             "gravity_mode",
-            s("ground"),
+            GravityMode::Ground.as_str().to_string(),
             "Gravity the controller assumes: ground or space. Only the PD baseline's gravity term follows it; the FARC law is unchanged by it (the paper's point).",
         )
-        .constraints("one of: ground, space"),
-        ParamDecl::new("rate_hz", V::Integer(defaults::RATE_HZ.into()), "Control rate [Hz]; the loop sleeps to absolute deadlines.")
+        .constraints("one of: ground, space");
+        rate_hz: i64 = ("rate_hz", defaults::RATE_HZ.into(), "Control rate [Hz]; the loop sleeps to absolute deadlines.")
             .integer_range(1, 20_000, 0)
-            .read_only(),
-        ParamDecl::new(
+            .read_only();
+        joints: Vec<String> = (
             "joints",
-            V::StringArray(defaults::joint_names(2)),
+            defaults::joint_names(2),
             "Joint names, in command order: /joint_states is matched by these names; data[i] of each command is for joints[i].",
         )
-        .read_only(),
-        ParamDecl::new(
+        .read_only();
+        state_timeout: f64 = (
             "state_timeout",
-            d(defaults::STATE_TIMEOUT_S),
+            defaults::STATE_TIMEOUT_S,
             "A joint state older than this [s] (by receive time) is stale: the controller then publishes zero torque until fresh state returns.",
         )
-        .float_range(1e-4, 10.0, 0.0),
-        ParamDecl::new(
+        .float_range(1e-4, 10.0, 0.0);
+        use_sim_time: bool = (
             "use_sim_time",
-            V::Boolean(false),
+            false,
             "Follow /clock (rosgraph_msgs/Clock) instead of the wall clock; control steps are then triggered by joint states whose stamps reach each period's deadline.",
         )
-        .read_only(),
-        ParamDecl::new(
+        .read_only();
+        trigger: String = (
             "trigger",
-            s("timer"),
+            "timer".to_string(),
             "What starts a control step in real time: timer (fixed rate on absolute deadlines, as ros2_control; a tick steps the law on a new joint state and repeats the last torque when none came since the last step) or state (as soon as a joint state arrives: lower latency, rate set by the state publisher).",
         )
         .constraints("one of: timer, state")
-        .read_only(),
-        ParamDecl::new(
+        .read_only();
+        monitor_every: i64 = (
             "monitor_every",
-            V::Integer(defaults::MONITOR_EVERY.into()),
+            defaults::MONITOR_EVERY.into(),
             "Publish the reference and tracking error every this many control periods.",
         )
-        .integer_range(1, 100_000, 0),
-        ParamDecl::new("diagnostics_period", d(defaults::DIAGNOSTICS_PERIOD_S), "Period of /diagnostics [s].").float_range(0.01, 3600.0, 0.0),
-        ParamDecl::new(
+        .integer_range(1, 100_000, 0);
+        diagnostics_period: f64 = ("diagnostics_period", defaults::DIAGNOSTICS_PERIOD_S, "Period of /diagnostics [s].").float_range(0.01, 3600.0, 0.0);
+        spin_margin_us: i64 = (
             "spin_margin_us",
-            V::Integer(defaults::SPIN_MARGIN_US.into()),
+            defaults::SPIN_MARGIN_US.into(),
             "Busy-wait this long before each deadline instead of sleeping [us] (wake-up precision against CPU).",
         )
         .integer_range(0, 1000, 0)
-        .read_only(),
-        ParamDecl::new(
+        .read_only();
+        torque_limit: Vec<f64> = (
             "torque_limit",
-            da(&[defaults::TORQUE_LIMIT_NM; 2]),
+            vec![defaults::TORQUE_LIMIT_NM; 2],
             "Per-joint torque limit [N m], one per joint, as a real actuator has; 0 = no limit (the paper's setting: far from the reference the unlimited law asks for kN m).",
         )
-        .float_range(0.0, big, 0.0),
+        .float_range(0.0, BIG, 0.0);
         // FARC, Table 2.
-        ParamDecl::new("farc.alpha", da(&f.alpha), "alpha, diagonal, one per joint [1/s] (Table 2: 500).").float_range(1e-9, big, 0.0),
-        ParamDecl::new("farc.beta", d(f.beta), "beta (Table 2: 500).").float_range(1e-9, big, 0.0),
-        ParamDecl::new("farc.lambda", da(&f.lambda), "Lambda, diagonal, one per joint [1/s] (Table 2: 50).").float_range(1e-9, big, 0.0),
-        ParamDecl::new("farc.lambda_u", d(f.lambda_u), "Adaptation rate of theta_u, Eq. 29 (Table 2: 5).").float_range(0.0, big, 0.0),
-        ParamDecl::new("farc.lambda_w", d(f.lambda_w), "Adaptation rate of theta_w, Eq. 30 (Table 2: 5).").float_range(1e-9, big, 0.0),
-        ParamDecl::new(
+        farc_alpha: Vec<f64> = ("farc.alpha", FarcParams::paper(2).alpha, "alpha, diagonal, one per joint [1/s] (Table 2: 500).").float_range(1e-9, BIG, 0.0);
+        farc_beta: f64 = ("farc.beta", FarcParams::paper(2).beta, "beta (Table 2: 500).").float_range(1e-9, BIG, 0.0);
+        farc_lambda: Vec<f64> = ("farc.lambda", FarcParams::paper(2).lambda, "Lambda, diagonal, one per joint [1/s] (Table 2: 50).").float_range(1e-9, BIG, 0.0);
+        farc_lambda_u: f64 = ("farc.lambda_u", FarcParams::paper(2).lambda_u, "Adaptation rate of theta_u, Eq. 29 (Table 2: 5).").float_range(0.0, BIG, 0.0);
+        farc_lambda_w: f64 = ("farc.lambda_w", FarcParams::paper(2).lambda_w, "Adaptation rate of theta_w, Eq. 30 (Table 2: 5).").float_range(1e-9, BIG, 0.0);
+        farc_epsilon: f64 = (
             "farc.epsilon",
-            d(f.epsilon),
+            FarcParams::paper(2).epsilon,
             "epsilon of Eqs. 26 and 28 (Table 2 prints 0.001; default 0.1 for delay and noise robustness, docs/paper-notes.md).",
         )
-        .float_range(1e-12, big, 0.0),
-        ParamDecl::new("farc.eta0", d(f.eta0), "Adaptation rate of the robust gains, Eqs. 31-33 (Table 2: 0.001).").float_range(0.0, big, 0.0),
-        ParamDecl::new("farc.lambda0", d(f.lambda0), "Adaptation rate of delta, Eq. 34 (Table 2: 0.001).").float_range(0.0, big, 0.0),
-        ParamDecl::new("farc.delta0", d(f.delta0), "delta(0) (Table 2: 1).").float_range(1e-12, big, 0.0).read_only(),
-        ParamDecl::new("farc.delta_min", d(r.delta_min), "Lower bound on delta; 0 = as printed (delta may cross zero).").float_range(0.0, big, 0.0),
-        ParamDecl::new("farc.eps_hat_max", d(unbound(r.eps_hat_max)), "Upper bound on each robust-gain estimate; 0 = none (as printed).").float_range(0.0, big, 0.0),
-        ParamDecl::new("farc.theta_max", d(unbound(r.theta_max)), "Bound on the norm of each theta row; 0 = none (as printed).").float_range(0.0, big, 0.0),
-        ParamDecl::new("farc.theta_leakage", d(r.theta_leakage), "Leakage rate on theta [1/s]; 0 = as printed.").float_range(0.0, big, 0.0),
-        ParamDecl::new(
+        .float_range(1e-12, BIG, 0.0);
+        farc_eta0: f64 = ("farc.eta0", FarcParams::paper(2).eta0, "Adaptation rate of the robust gains, Eqs. 31-33 (Table 2: 0.001).").float_range(0.0, BIG, 0.0);
+        farc_lambda0: f64 = ("farc.lambda0", FarcParams::paper(2).lambda0, "Adaptation rate of delta, Eq. 34 (Table 2: 0.001).").float_range(0.0, BIG, 0.0);
+        farc_delta0: f64 = ("farc.delta0", FarcParams::paper(2).delta0, "delta(0) (Table 2: 1).").float_range(1e-12, BIG, 0.0).read_only();
+        farc_delta_min: f64 = ("farc.delta_min", FarcParams::paper(2).robustness.delta_min, "Lower bound on delta; 0 = as printed (delta may cross zero).").float_range(0.0, BIG, 0.0);
+        farc_eps_hat_max: f64 = ("farc.eps_hat_max", unbound(FarcParams::paper(2).robustness.eps_hat_max), "Upper bound on each robust-gain estimate; 0 = none (as printed).").float_range(0.0, BIG, 0.0);
+        farc_theta_max: f64 = ("farc.theta_max", unbound(FarcParams::paper(2).robustness.theta_max), "Bound on the norm of each theta row; 0 = none (as printed).").float_range(0.0, BIG, 0.0);
+        farc_theta_leakage: f64 = ("farc.theta_leakage", FarcParams::paper(2).robustness.theta_leakage, "Leakage rate on theta [1/s]; 0 = as printed.").float_range(0.0, BIG, 0.0);
+        farc_freeze_when_saturated: bool = (
             "farc.freeze_when_saturated",
-            V::Boolean(r.freeze_when_saturated),
+            FarcParams::paper(2).robustness.freeze_when_saturated,
             "Stop adapting theta while the torque is limited (anti-windup).",
-        ),
-        ParamDecl::new(
+        );
+        fuzzy_centres: Vec<f64> = (
             "fuzzy.centres",
-            da(&[-4.0, 0.0, 4.0]),
+            vec![-4.0, 0.0, 4.0],
             "Centres of the Gaussian sets on every fuzzy input (Table 2: -4, 0, 4) [rad, rad/s].",
         )
-        .read_only(),
-        ParamDecl::new("fuzzy.width", d(2.0), "Width of every Gaussian set (Table 2: 2).").float_range(1e-9, big, 0.0).read_only(),
-        ParamDecl::new(
+        .read_only();
+        fuzzy_width: f64 = ("fuzzy.width", 2.0, "Width of every Gaussian set (Table 2: 2).").float_range(1e-9, BIG, 0.0).read_only();
+        fuzzy_inputs: Vec<i64> = (
             "fuzzy.inputs",
-            V::IntegerArray(vec![0, 1, 2, 3]),
+            vec![0, 1, 2, 3],
             "Which signals of x = [q_1..q_n, qd_1..qd_n] feed the approximators (indices; Table 2: all).",
         )
         .integer_range(0, 63, 0)
-        .read_only(),
+        .read_only();
         // Live prediction error of the FARC model (farc_controller::prediction).
-        ParamDecl::new(
+        prediction_filter_bandwidth: f64 = (
             "prediction.filter_bandwidth",
-            d(defaults::PREDICTION_FILTER_BANDWIDTH_RAD_S),
+            defaults::PREDICTION_FILTER_BANDWIDTH_RAD_S,
             "Bandwidth a [rad/s] of the low-pass a/(s+a) through which both the measured acceleration (as a (qd - H[qd])) and the model's U_hat + W_hat tau pass before they are compared in /diagnostics (prediction_error_rel_rms).",
         )
         .float_range(1e-3, 1e4, 0.0)
-        .read_only(),
-        ParamDecl::new(
+        .read_only();
+        prediction_window: f64 = (
             "prediction.window",
-            d(defaults::PREDICTION_WINDOW_S),
+            defaults::PREDICTION_WINDOW_S,
             "Sliding window of the RMS relative prediction error in /diagnostics [s] (in control periods at rate_hz).",
         )
         .float_range(1e-3, 3600.0, 0.0)
-        .read_only(),
+        .read_only();
         // PD baseline.
-        ParamDecl::new("pd.kp", da(&pd.kp), "PD proportional gain per joint [N m/rad] (paper: 250).").float_range(0.0, big, 0.0),
-        ParamDecl::new("pd.kd", da(&pd.kd), "PD derivative gain per joint [N m s/rad] (paper: 25).").float_range(0.0, big, 0.0),
+        pd_kp: Vec<f64> = ("pd.kp", PdParams::paper().kp, "PD proportional gain per joint [N m/rad] (paper: 250).").float_range(0.0, BIG, 0.0);
+        pd_kd: Vec<f64> = ("pd.kd", PdParams::paper().kd, "PD derivative gain per joint [N m s/rad] (paper: 25).").float_range(0.0, BIG, 0.0);
         // The PD's own gravity model (it is a model-based baseline): it cannot read the
         // plant's arm file or `gravity`, so it is told them, as the offline runner does
         // (closed_loop::cases::pd_gravity_model).
-        ParamDecl::new(
+        pd_gravity: Vec<f64> = (
             "pd.gravity",
-            da(&pd.gravity_model.gravity),
+            PdParams::paper().gravity_model.gravity.to_vec(),
             "Gravity the PD's gravity term compensates, in the arm's base frame [m/s^2] (x, y): set it to the plant's (its `gravity` parameter or arm file, rotated by the base's mount attitude); Moon [0, -1.62], Mars [0, -3.71].",
-        ),
-        ParamDecl::new(
+        );
+        pd_link_masses: Vec<f64> = (
             "pd.link_masses",
-            da(&pd.gravity_model.links.iter().map(|l| l.mass).collect::<Vec<_>>()),
+            PdParams::paper().gravity_model.links.iter().map(|l| l.mass).collect(),
             "Link masses of the PD's gravity model, base to tip [kg] (Table 1: 4, 3); one per joint.",
         )
-        .float_range(0.0, big, 0.0),
-        ParamDecl::new(
+        .float_range(0.0, BIG, 0.0);
+        pd_link_com: Vec<f64> = (
             "pd.link_com",
-            da(&pd.gravity_model.links.iter().map(|l| l.a).collect::<Vec<_>>()),
+            PdParams::paper().gravity_model.links.iter().map(|l| l.a).collect(),
             "Joint to centre of mass of each link of the PD's gravity model [m] (Table 1: 0.5, 0.5); one per joint.",
-        ),
-        ParamDecl::new(
+        );
+        pd_link_lengths: Vec<f64> = (
             "pd.link_lengths",
-            da(&pd.gravity_model.links.iter().map(|l| l.length).collect::<Vec<_>>()),
+            PdParams::paper().gravity_model.links.iter().map(|l| l.length).collect(),
             "Joint to next joint of each link of the PD's gravity model [m] (Table 1: 1, 1); one per joint.",
-        ),
+        );
         // Trajectory.
-        ParamDecl::new("trajectory.kind", s("circle"), "Reference: circle (Table 2, task space via IK) or hold (constant joint target).")
+        trajectory_kind: String = ("trajectory.kind", "circle".to_string(), "Reference: circle (Table 2, task space via IK) or hold (constant joint target).")
             .constraints("one of: circle, hold")
-            .read_only(),
-        ParamDecl::new("trajectory.centre", da(&c.centre), "Circle centre in the arm's base frame (origin J1) [m].").read_only(),
-        ParamDecl::new("trajectory.radius", d(c.radius), "Circle radius [m].").float_range(0.0, 100.0, 0.0).read_only(),
-        ParamDecl::new("trajectory.omega", d(c.omega), "Angular rate on the circle [rad/s] (Table 2: 0.5 pi).").read_only(),
-        ParamDecl::new("trajectory.link_lengths", da(&c.link_lengths), "Link lengths for the inverse kinematics [m].").read_only(),
-        ParamDecl::new("trajectory.elbow", s("positive"), "IK branch: positive (q2 > 0) or negative.")
+            .read_only();
+        trajectory_centre: Vec<f64> = ("trajectory.centre", Circle::default().centre.to_vec(), "Circle centre in the arm's base frame (origin J1) [m].").read_only();
+        trajectory_radius: f64 = ("trajectory.radius", Circle::default().radius, "Circle radius [m].").float_range(0.0, 100.0, 0.0).read_only();
+        trajectory_omega: f64 = ("trajectory.omega", Circle::default().omega, "Angular rate on the circle [rad/s] (Table 2: 0.5 pi).").read_only();
+        trajectory_link_lengths: Vec<f64> = ("trajectory.link_lengths", Circle::default().link_lengths.to_vec(), "Link lengths for the inverse kinematics [m].").read_only();
+        trajectory_elbow: String = ("trajectory.elbow", "positive".to_string(), "IK branch: positive (q2 > 0) or negative.")
             .constraints("one of: positive, negative")
-            .read_only(),
-        ParamDecl::new("trajectory.hold_q", da(&[0.0, 0.0]), "Joint target for trajectory.kind = hold [rad].").read_only(),
-    ]
+            .read_only();
+        trajectory_hold_q: Vec<f64> = ("trajectory.hold_q", vec![0.0, 0.0], "Joint target for trajectory.kind = hold [rad].").read_only();
+    }
+}
+
+/// The declaration table ([`Params`]).
+pub fn declarations() -> Vec<ParamDecl> {
+    Params::declarations()
 }
 
 /// A value source: the store, possibly with proposed changes on top.
@@ -265,47 +303,6 @@ impl Source for Overlay<'_> {
     }
 }
 
-fn get_f(src: &dyn Source, name: &str) -> Result<f64, String> {
-    match src.get(name) {
-        Some(V::Double(v)) => Ok(v),
-        Some(V::Integer(v)) => Ok(v as f64),
-        other => Err(format!(
-            "parameter '{name}' must be a double, got {other:?}"
-        )),
-    }
-}
-fn get_fa(src: &dyn Source, name: &str) -> Result<Vec<f64>, String> {
-    match src.get(name) {
-        Some(V::DoubleArray(v)) => Ok(v),
-        Some(V::IntegerArray(v)) => Ok(v.into_iter().map(|x| x as f64).collect()),
-        other => Err(format!(
-            "parameter '{name}' must be a double array, got {other:?}"
-        )),
-    }
-}
-fn get_i(src: &dyn Source, name: &str) -> Result<i64, String> {
-    match src.get(name) {
-        Some(V::Integer(v)) => Ok(v),
-        other => Err(format!(
-            "parameter '{name}' must be an integer, got {other:?}"
-        )),
-    }
-}
-fn get_s(src: &dyn Source, name: &str) -> Result<String, String> {
-    match src.get(name) {
-        Some(V::String(v)) => Ok(v),
-        other => Err(format!(
-            "parameter '{name}' must be a string, got {other:?}"
-        )),
-    }
-}
-fn get_b(src: &dyn Source, name: &str) -> Result<bool, String> {
-    match src.get(name) {
-        Some(V::Boolean(v)) => Ok(v),
-        other => Err(format!("parameter '{name}' must be a bool, got {other:?}")),
-    }
-}
-
 fn per_joint(name: &str, v: Vec<f64>, n: usize) -> Result<Vec<f64>, String> {
     if v.len() == n {
         Ok(v)
@@ -330,14 +327,8 @@ fn unbound(v: f64) -> f64 {
 impl Config {
     /// Build and validate the whole configuration. The error names the parameter.
     pub fn from_source(src: &dyn Source) -> Result<Config, String> {
-        let joints = match src.get("joints") {
-            Some(V::StringArray(j)) => j,
-            other => {
-                return Err(format!(
-                    "parameter 'joints' must be a string array, got {other:?}"
-                ));
-            }
-        };
+        let p = Params::read(&|name| src.get(name))?;
+        let joints = p.joints;
         let n = joints.len();
         if n == 0 {
             return Err("parameter 'joints' needs at least one joint".into());
@@ -349,58 +340,45 @@ impl Config {
         {
             return Err(format!("parameter 'joints' names '{}' twice", dup.1));
         }
-        let controller = match get_s(src, "controller")?.as_str() {
-            "farc" => ControllerKind::Farc,
-            "farc-printed" => ControllerKind::FarcPrinted,
-            "farc-learning" => ControllerKind::FarcLearning,
-            "pd" => ControllerKind::Pd,
-            other => {
+        let controller = match ControllerKind::parse(&p.controller) {
+            Some(k) => k,
+            None => {
+                let other = &p.controller;
                 return Err(format!(
                     "controller must be 'farc-learning', 'farc', 'farc-printed' or 'pd', got '{other}'"
                 ));
             }
         };
-        let gravity_mode = match get_s(src, "gravity_mode")?.as_str() {
-            "ground" => GravityMode::Ground,
-            "space" => GravityMode::Space,
-            other => {
+        let gravity_mode = match GravityMode::parse(&p.gravity_mode) {
+            Some(m) => m,
+            None => {
+                let other = &p.gravity_mode;
                 return Err(format!(
                     "gravity_mode must be 'ground' or 'space', got '{other}'"
                 ));
             }
         };
-        let limit: Vec<f64> = per_joint("torque_limit", get_fa(src, "torque_limit")?, n)?
+        let limit: Vec<f64> = per_joint(names::torque_limit, p.torque_limit, n)?
             .into_iter()
             .map(bound)
             .collect();
-        let inputs: Vec<usize> = match src.get("fuzzy.inputs") {
-            Some(V::IntegerArray(v)) => v.into_iter().map(|i| i as usize).collect(),
-            other => {
-                return Err(format!(
-                    "parameter 'fuzzy.inputs' must be an integer array, got {other:?}"
-                ));
-            }
-        };
-        let fuzzy = FuzzyConfig::uniform(
-            inputs,
-            &get_fa(src, "fuzzy.centres")?,
-            get_f(src, "fuzzy.width")?,
-        );
+        let inputs: Vec<usize> = p.fuzzy_inputs.iter().map(|&i| i as usize).collect();
+        let fuzzy = FuzzyConfig::uniform(inputs, &p.fuzzy_centres, p.fuzzy_width);
         let mut farc = FarcParams::paper(n);
-        farc.alpha = per_joint("farc.alpha", get_fa(src, "farc.alpha")?, n)?;
-        farc.beta = get_f(src, "farc.beta")?;
-        farc.lambda = per_joint("farc.lambda", get_fa(src, "farc.lambda")?, n)?;
-        farc.lambda_u = get_f(src, "farc.lambda_u")?;
-        farc.lambda_w = get_f(src, "farc.lambda_w")?;
-        farc.epsilon = get_f(src, "farc.epsilon")?;
-        farc.eta0 = get_f(src, "farc.eta0")?;
-        farc.lambda0 = get_f(src, "farc.lambda0")?;
-        farc.delta0 = get_f(src, "farc.delta0")?;
-        farc.robustness.delta_min = get_f(src, "farc.delta_min")?;
-        farc.robustness.eps_hat_max = bound(get_f(src, "farc.eps_hat_max")?);
-        farc.robustness.theta_max = bound(get_f(src, "farc.theta_max")?);
-        farc.robustness.theta_leakage = get_f(src, "farc.theta_leakage")?;
-        farc.robustness.freeze_when_saturated = get_b(src, "farc.freeze_when_saturated")?;
+        farc.alpha = per_joint(names::farc_alpha, p.farc_alpha, n)?;
+        farc.beta = p.farc_beta;
+        farc.lambda = per_joint(names::farc_lambda, p.farc_lambda, n)?;
+        farc.lambda_u = p.farc_lambda_u;
+        farc.lambda_w = p.farc_lambda_w;
+        farc.epsilon = p.farc_epsilon;
+        farc.eta0 = p.farc_eta0;
+        farc.lambda0 = p.farc_lambda0;
+        farc.delta0 = p.farc_delta0;
+        farc.robustness.delta_min = p.farc_delta_min;
+        farc.robustness.eps_hat_max = bound(p.farc_eps_hat_max);
+        farc.robustness.theta_max = bound(p.farc_theta_max);
+        farc.robustness.theta_leakage = p.farc_theta_leakage;
+        farc.robustness.freeze_when_saturated = p.farc_freeze_when_saturated;
         farc.fuzzy_u = fuzzy.clone();
         farc.fuzzy_w = fuzzy;
         farc.torque_limit = limit.clone();
@@ -410,11 +388,11 @@ impl Config {
         }
         farc.validate().map_err(|e| e.to_string())?;
         let mut pd = PdParams::paper();
-        pd.kp = per_joint("pd.kp", get_fa(src, "pd.kp")?, n)?;
-        pd.kd = per_joint("pd.kd", get_fa(src, "pd.kd")?, n)?;
+        pd.kp = per_joint(names::pd_kp, p.pd_kp, n)?;
+        pd.kd = per_joint(names::pd_kd, p.pd_kd, n)?;
         pd.torque_limit = limit.clone();
         pd.gravity_compensation = gravity_mode == GravityMode::Ground;
-        let g = get_fa(src, "pd.gravity")?;
+        let g = p.pd_gravity;
         if g.len() != 2 {
             return Err(format!(
                 "parameter 'pd.gravity' needs two values (x, y) [m/s^2], got {}",
@@ -422,11 +400,7 @@ impl Config {
             ));
         }
         pd.gravity_model.gravity = [g[0], g[1]];
-        let (masses, com, lengths) = (
-            get_fa(src, "pd.link_masses")?,
-            get_fa(src, "pd.link_com")?,
-            get_fa(src, "pd.link_lengths")?,
-        );
+        let (masses, com, lengths) = (p.pd_link_masses, p.pd_link_com, p.pd_link_lengths);
         if [masses.len(), com.len(), lengths.len()] == [n; 3] {
             pd.gravity_model.links = (0..n)
                 .map(|i| GravityLink {
@@ -449,10 +423,9 @@ impl Config {
             pd.gravity_compensation = false;
         }
         pd.validate().map_err(|e| e.to_string())?;
-        let trajectory = match get_s(src, "trajectory.kind")?.as_str() {
+        let trajectory = match p.trajectory_kind.as_str() {
             "circle" => {
-                let centre = get_fa(src, "trajectory.centre")?;
-                let ll = get_fa(src, "trajectory.link_lengths")?;
+                let (centre, ll) = (&p.trajectory_centre, &p.trajectory_link_lengths);
                 if centre.len() != 2 || ll.len() != 2 {
                     return Err(
                         "trajectory.centre and trajectory.link_lengths need two values".into(),
@@ -460,11 +433,11 @@ impl Config {
                 }
                 TrajectoryConfig::Circle(Circle {
                     centre: [centre[0], centre[1]],
-                    radius: get_f(src, "trajectory.radius")?,
-                    omega: get_f(src, "trajectory.omega")?,
+                    radius: p.trajectory_radius,
+                    omega: p.trajectory_omega,
                     phase: 0.0,
                     link_lengths: [ll[0], ll[1]],
-                    elbow: match get_s(src, "trajectory.elbow")?.as_str() {
+                    elbow: match p.trajectory_elbow.as_str() {
                         "positive" => Elbow::Positive,
                         "negative" => Elbow::Negative,
                         other => {
@@ -476,7 +449,7 @@ impl Config {
                 })
             }
             "hold" => TrajectoryConfig::Hold(JointHold {
-                q: per_joint("trajectory.hold_q", get_fa(src, "trajectory.hold_q")?, n)?,
+                q: per_joint(names::trajectory_hold_q, p.trajectory_hold_q, n)?,
             }),
             other => {
                 return Err(format!(
@@ -494,23 +467,22 @@ impl Config {
         Ok(Config {
             controller,
             gravity_mode,
-            rate_hz: u32::try_from(get_i(src, "rate_hz")?)
-                .map_err(|_| "rate_hz out of range".to_string())?,
+            rate_hz: u32::try_from(p.rate_hz).map_err(|_| "rate_hz out of range".to_string())?,
             joints,
-            state_timeout_s: get_f(src, "state_timeout")?,
-            use_sim_time: get_b(src, "use_sim_time")?,
-            trigger: match get_s(src, "trigger")?.as_str() {
+            state_timeout_s: p.state_timeout,
+            use_sim_time: p.use_sim_time,
+            trigger: match p.trigger.as_str() {
                 "timer" => Trigger::Timer,
                 "state" => Trigger::State,
                 other => return Err(format!("trigger must be 'timer' or 'state', got '{other}'")),
             },
-            monitor_every: u32::try_from(get_i(src, "monitor_every")?)
+            monitor_every: u32::try_from(p.monitor_every)
                 .map_err(|_| "monitor_every out of range".to_string())?,
-            diagnostics_period_s: get_f(src, "diagnostics_period")?,
-            spin_margin_us: u32::try_from(get_i(src, "spin_margin_us")?)
+            diagnostics_period_s: p.diagnostics_period,
+            spin_margin_us: u32::try_from(p.spin_margin_us)
                 .map_err(|_| "spin_margin_us out of range".to_string())?,
-            prediction_bandwidth_rad_s: get_f(src, "prediction.filter_bandwidth")?,
-            prediction_window_s: get_f(src, "prediction.window")?,
+            prediction_bandwidth_rad_s: p.prediction_filter_bandwidth,
+            prediction_window_s: p.prediction_window,
             farc,
             pd,
             trajectory,
@@ -533,6 +505,13 @@ pub fn validator() -> Validator {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn da(v: &[f64]) -> V {
+        V::DoubleArray(v.to_vec())
+    }
+    fn s(v: &str) -> V {
+        V::String(v.to_string())
+    }
     use ros_node::params::accept_all;
 
     fn store(overrides: Vec<(String, V)>) -> ParameterStore {
@@ -552,7 +531,7 @@ mod tests {
 
     #[test]
     fn farc_is_table_2_bounded_by_construction() {
-        let c = Config::from_source(&store(vec![("controller".into(), s("farc"))])).unwrap();
+        let c = Config::from_source(&store(vec![(names::controller.into(), s("farc"))])).unwrap();
         assert_eq!(c.controller, ControllerKind::Farc);
         let mut expected = FarcParams::paper(2);
         expected.torque_limit = vec![200.0, 200.0];
@@ -570,12 +549,12 @@ mod tests {
             })
             .unwrap_err()
         };
-        assert!(check("gravity_mode", s("moon")).contains("gravity_mode"));
-        assert!(check("farc.alpha", da(&[500.0])).contains("farc.alpha"));
-        assert!(check("torque_limit", da(&[1.0, 2.0, 3.0])).contains("torque_limit"));
-        assert!(check("controller", s("lqr")).contains("controller"));
-        let c =
-            Config::from_source(&store(vec![("controller".into(), s("farc-learning"))])).unwrap();
+        assert!(check(names::gravity_mode, s("moon")).contains(names::gravity_mode));
+        assert!(check(names::farc_alpha, da(&[500.0])).contains(names::farc_alpha));
+        assert!(check(names::torque_limit, da(&[1.0, 2.0, 3.0])).contains(names::torque_limit));
+        assert!(check(names::controller, s("lqr")).contains(names::controller));
+        let c = Config::from_source(&store(vec![(names::controller.into(), s("farc-learning"))]))
+            .unwrap();
         assert_eq!(c.controller, ControllerKind::FarcLearning);
         assert!(c.farc.composite.is_some() && c.farc.w_spd.is_some());
         assert_eq!(c.farc.fuzzy_w.inputs, vec![0, 1], "W_hat on q only");
@@ -584,8 +563,8 @@ mod tests {
     #[test]
     fn farc_printed_is_the_law_as_printed() {
         let st = store(vec![
-            ("controller".into(), s("farc-printed")),
-            ("torque_limit".into(), da(&[0.0, 0.0])),
+            (names::controller.into(), s("farc-printed")),
+            (names::torque_limit.into(), da(&[0.0, 0.0])),
         ]);
         let c = Config::from_source(&st).unwrap();
         assert_eq!(c.controller, ControllerKind::FarcPrinted);
@@ -596,7 +575,7 @@ mod tests {
     fn the_pd_gravity_term_uses_the_configured_gravity_and_links() {
         use farc_controller::{PdController, RefSample};
         let tau_at = |overrides: Vec<(String, V)>| {
-            let mut o = vec![("controller".to_string(), s("pd"))];
+            let mut o = vec![(names::controller.to_string(), s("pd"))];
             o.extend(overrides);
             let c = Config::from_source(&store(o)).unwrap();
             let mut pd = PdController::new(c.pd).unwrap();
@@ -618,14 +597,14 @@ mod tests {
             (earth[1] - g2).abs() < 1e-9 && (earth[0] - g1).abs() < 1e-9,
             "{earth:?}"
         );
-        let moon = tau_at(vec![("pd.gravity".into(), da(&[0.0, -1.62]))]);
+        let moon = tau_at(vec![(names::pd_gravity.into(), da(&[0.0, -1.62]))]);
         for i in 0..2 {
             assert!(
                 (moon[i] - earth[i] * 1.62 / 9.81).abs() < 1e-9,
                 "{moon:?} {earth:?}"
             );
         }
-        let heavy = tau_at(vec![("pd.link_masses".into(), da(&[4.0, 4.5]))]);
+        let heavy = tau_at(vec![(names::pd_link_masses.into(), da(&[4.0, 4.5]))]);
         assert!((heavy[1] - g2 * 1.5).abs() < 1e-9, "{heavy:?}");
     }
 
@@ -633,32 +612,32 @@ mod tests {
     fn a_three_joint_pd_needs_three_links_in_its_gravity_model() {
         let three = |links: bool| {
             let mut o = vec![
-                ("controller".to_string(), s("pd")),
+                (names::controller.to_string(), s("pd")),
                 (
-                    "joints".to_string(),
+                    names::joints.to_string(),
                     V::StringArray(vec!["a".into(), "b".into(), "c".into()]),
                 ),
-                ("torque_limit".to_string(), da(&[0.0; 3])),
-                ("pd.kp".to_string(), da(&[250.0; 3])),
-                ("pd.kd".to_string(), da(&[25.0; 3])),
-                ("farc.alpha".to_string(), da(&[500.0; 3])),
-                ("farc.lambda".to_string(), da(&[50.0; 3])),
+                (names::torque_limit.to_string(), da(&[0.0; 3])),
+                (names::pd_kp.to_string(), da(&[250.0; 3])),
+                (names::pd_kd.to_string(), da(&[25.0; 3])),
+                (names::farc_alpha.to_string(), da(&[500.0; 3])),
+                (names::farc_lambda.to_string(), da(&[50.0; 3])),
                 (
-                    "fuzzy.inputs".to_string(),
+                    names::fuzzy_inputs.to_string(),
                     V::IntegerArray(vec![0, 1, 2, 3, 4, 5]),
                 ),
-                ("trajectory.kind".to_string(), s("hold")),
-                ("trajectory.hold_q".to_string(), da(&[0.0; 3])),
+                (names::trajectory_kind.to_string(), s("hold")),
+                (names::trajectory_hold_q.to_string(), da(&[0.0; 3])),
             ];
             if links {
-                o.push(("pd.link_masses".into(), da(&[4.0, 3.0, 1.0])));
-                o.push(("pd.link_com".into(), da(&[0.5, 0.5, 0.2])));
-                o.push(("pd.link_lengths".into(), da(&[1.0, 1.0, 0.4])));
+                o.push((names::pd_link_masses.into(), da(&[4.0, 3.0, 1.0])));
+                o.push((names::pd_link_com.into(), da(&[0.5, 0.5, 0.2])));
+                o.push((names::pd_link_lengths.into(), da(&[1.0, 1.0, 0.4])));
             }
             Config::from_source(&store(o))
         };
         let err = three(false).unwrap_err();
-        assert!(err.contains("pd.link_masses"), "{err}");
+        assert!(err.contains(names::pd_link_masses), "{err}");
         let c = three(true).unwrap();
         assert!(c.pd.gravity_compensation);
         assert_eq!(c.pd.gravity_model.links[2].mass, 1.0);

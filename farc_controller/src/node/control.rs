@@ -577,22 +577,8 @@ pub fn diagnostics_message(
     let mut status = DiagnosticStatus::new(level, format!("{hardware_id}: control loop"), message);
     status.hardware_id = hardware_id.to_string();
     status.values = vec![
-        KeyValue::new(
-            "controller",
-            match snap.controller {
-                ControllerKind::Farc => "farc",
-                ControllerKind::FarcPrinted => "farc-printed",
-                ControllerKind::FarcLearning => "farc-learning",
-                ControllerKind::Pd => "pd",
-            },
-        ),
-        KeyValue::new(
-            "gravity_mode",
-            match snap.gravity_mode {
-                GravityMode::Ground => "ground",
-                GravityMode::Space => "space",
-            },
-        ),
+        KeyValue::new("controller", snap.controller.as_str()),
+        KeyValue::new("gravity_mode", snap.gravity_mode.as_str()),
         KeyValue::new("state", snap.last_status.state_label()),
         KeyValue::new(
             "state_age_ms",
