@@ -125,7 +125,8 @@ pub fn init_logging() {
         .init();
 }
 
-/// Parse `std::env::args()`, answer `--help` (prints `help`) and `--parameters-markdown`,
+/// Parse `std::env::args()`, answer `--help` (prints `help`), `--parameters-markdown` and
+/// `--parameters-yaml` (a parameter file with every default),
 /// create the context from `ROS_DOMAIN_ID` / `ROS_AUTOMATIC_DISCOVERY_RANGE` /
 /// `ROS_LOCALHOST_ONLY` (ros2-client reads none of them), the node (name and namespace
 /// after `-r __node:=` / `-r __ns:=`) and its parameter server over `decls`.
@@ -140,6 +141,10 @@ pub fn start(
     let own = |flag: &str| ros.node_args.iter().skip(1).any(|a| a == flag);
     if own("--parameters-markdown") {
         print!("{}", crate::params::markdown_table(&decls));
+        return Ok(Start::Done);
+    }
+    if own("--parameters-yaml") {
+        print!("{}", crate::params::params_yaml(default_name, &decls));
         return Ok(Start::Done);
     }
     if own("--help") || own("-h") {

@@ -65,12 +65,12 @@ CLOCK = "/clock"
 BASE_ODOMETRY = "/plant_sim/base_odometry"
 END_EFFECTOR = "/plant_sim/end_effector"
 
-#: Controller parameters for every closed loop with plant_sim: a real actuator's limit, as
-#: ``launch_scripts/params/farc_controller.yaml``. With the default (0 = unlimited, the
-#: paper's setting) a large tracking error (a restart, or late control periods on a loaded
-#: machine) can make the FARC torque explode (seen: 1e4..1e100 N m) and the simulation
-#: diverge for good ("integration failed ... not finite").
-LIMITED = {"torque_limit": [200.0, 200.0]}  # also the controller's default
+#: Controller parameters for every closed loop with plant_sim: a real actuator's limit, the
+#: controller's default (``farc_controller::defaults::TORQUE_LIMIT_NM``), spelled out so that
+#: a test's loop keeps it if the default changes. Unlimited (0, the paper's setting) a large
+#: tracking error (a restart, or late control periods on a loaded machine) can make the FARC
+#: torque explode (seen: 1e4..1e100 N m) and the simulation diverge for good.
+LIMITED = {"torque_limit": [200.0, 200.0]}
 
 #: No torque limit (the paper's setting), where a test checks the law's exact output.
 UNLIMITED = {"torque_limit": [0.0, 0.0]}

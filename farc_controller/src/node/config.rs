@@ -643,6 +643,37 @@ mod tests {
         assert_eq!(c.pd.gravity_model.links[2].mass, 1.0);
     }
 
+    /// `launch_scripts/params/farc_controller.yaml` is the table's own parameter file (every
+    /// parameter at its default), and the node's command line reads it back as exactly
+    /// those defaults.
+    #[test]
+    fn the_shipped_params_file_is_the_tables_and_reads_back_as_its_defaults() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../launch_scripts/params/farc_controller.yaml"
+        );
+        let shipped = std::fs::read_to_string(path).unwrap();
+        assert_eq!(
+            shipped,
+            ros_node::params::params_yaml("farc_controller", &declarations()),
+            "{path} is stale: write `farc_controller --parameters-yaml` into it"
+        );
+        let read =
+            ros_node::params::read_params_file("farc_controller", std::path::Path::new(path))
+                .unwrap();
+        let decls = declarations();
+        assert_eq!(read.len(), decls.len());
+        for d in &decls {
+            let got = read.iter().find(|(name, _)| *name == d.descriptor.name);
+            assert_eq!(
+                got.map(|(_, v)| v),
+                Some(&d.default),
+                "{}",
+                d.descriptor.name
+            );
+        }
+    }
+
     #[test]
     fn readme_shows_the_current_parameter_table() {
         let readme = include_str!("../../../README.md");

@@ -300,6 +300,36 @@ mod tests {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
+    /// `launch_scripts/params/plant_sim.yaml` is the table's own parameter file (every
+    /// parameter at its default), and the node's command line reads it back as exactly
+    /// those defaults.
+    #[test]
+    fn the_shipped_params_file_is_the_tables_and_reads_back_as_its_defaults() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../launch_scripts/params/plant_sim.yaml"
+        );
+        let shipped = std::fs::read_to_string(path).unwrap();
+        assert_eq!(
+            shipped,
+            ros_node::params::params_yaml("plant_sim", &declarations()),
+            "{path} is stale: write `plant_sim --parameters-yaml` into it"
+        );
+        let read =
+            ros_node::params::read_params_file("plant_sim", std::path::Path::new(path)).unwrap();
+        let decls = declarations();
+        assert_eq!(read.len(), decls.len());
+        for d in &decls {
+            let got = read.iter().find(|(name, _)| *name == d.descriptor.name);
+            assert_eq!(
+                got.map(|(_, v)| v),
+                Some(&d.default),
+                "{}",
+                d.descriptor.name
+            );
+        }
+    }
+
     #[test]
     fn readme_shows_the_current_parameter_table() {
         let readme = include_str!("../../../README.md");
