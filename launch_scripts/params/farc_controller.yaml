@@ -4,13 +4,14 @@ farc_controller:
   ros__parameters:
     # Control law: farc-learning (the default: composite adaptation on the prediction
     # error, W_hat kept positive definite, fuzzy sets over the trajectory's range, beta
-    # Lambda = 2000 N m/rad: docs/paper-notes.md, L1-L11; the farc.* and fuzzy.*
-    # parameters do not apply), farc (fuzzy adaptive robust with Table 2's gains,
-    # bounded by construction; beta Lambda = 25 000 N m/rad chatters at the torque limit
-    # after the thread stalls of a machine without real-time scheduling, L11),
-    # farc-printed (Eqs. 29-34 exactly as printed, Table 2's epsilon = 0.001, no
-    # projections; farc.delta_min, eps_hat_max, theta_max, theta_leakage,
-    # freeze_when_saturated and epsilon do not apply) or pd (the paper's PD baseline).
+    # Lambda = 2000 N m/rad: docs/paper-notes.md, L1-L11; its gains are the learning.*
+    # parameters, the farc.* and fuzzy.* ones do not apply), farc (fuzzy adaptive robust
+    # with Table 2's gains, bounded by construction; beta Lambda = 25 000 N m/rad
+    # chatters at the torque limit after the thread stalls of a machine without
+    # real-time scheduling, L11), farc-printed (Eqs. 29-34 exactly as printed, Table 2's
+    # epsilon = 0.001, no projections; farc.delta_min, eps_hat_max, theta_max,
+    # theta_leakage, freeze_when_saturated and epsilon do not apply) or pd (the paper's
+    # PD baseline).
     controller: "farc-learning"
     # Gravity the controller assumes: ground or space. Only the PD baseline's gravity
     # term follows it; the FARC law is unchanged by it (the paper's point).
@@ -72,6 +73,28 @@ farc_controller:
       theta_leakage: 0.01
       # Stop adapting theta while the torque is limited (anti-windup).
       freeze_when_saturated: false
+    learning:
+      # farc-learning: alpha, diagonal, one per joint [1/s] (docs/paper-notes.md, the
+      # learning variant).
+      alpha: [0.2, 0.2]
+      # farc-learning: beta; beta Lambda is the feedback stiffness per unit inertia
+      # (default 80 x 25 = 2000 N m/rad).
+      beta: 80.0
+      # farc-learning: Lambda, diagonal, one per joint [1/s].
+      lambda: [25.0, 25.0]
+      # farc-learning: tracking-error adaptation rates lambda_u = lambda_w (Eqs. 29-30).
+      lambda_tracking: 0.5
+      # farc-learning: normalized gain gamma [1/s] of the prediction-error update (Eq.
+      # L4); gamma dt <= 1.
+      composite_gain: 100.0
+      # farc-learning: torque scale tau_s [N m] of the normalization (Eq. L4).
+      torque_scale: 50.0
+      # farc-learning: a prediction error above this [rad/s^2] is an outlier and is not
+      # learned from (Eq. L3).
+      outlier_threshold: 100.0
+      # farc-learning: bandwidth a [rad/s] of the filter a/(s+a) of the prediction error
+      # (Eq. L1). (read-only)
+      filter_bandwidth: 20.0
     fuzzy:
       # Centres of the Gaussian sets on every fuzzy input (Table 2: -4, 0, 4) [rad,
       # rad/s]. (read-only)

@@ -28,6 +28,10 @@ CONTROLLER_PARAMS = {
     "farc.alpha", "farc.beta", "farc.lambda", "farc.lambda_u", "farc.lambda_w", "farc.epsilon",
     "farc.eta0", "farc.lambda0", "farc.delta0", "farc.delta_min", "farc.eps_hat_max",
     "farc.theta_max", "farc.theta_leakage", "farc.freeze_when_saturated",
+    "learning.alpha", "learning.beta", "learning.lambda", "learning.lambda_tracking",
+    "learning.composite_gain", "learning.torque_scale", "learning.outlier_threshold",
+    "learning.filter_bandwidth", "prediction.filter_bandwidth", "prediction.window",
+    "pd.gravity", "pd.link_masses", "pd.link_com", "pd.link_lengths",
     "fuzzy.centres", "fuzzy.width", "fuzzy.inputs", "pd.kp", "pd.kd",
     "trajectory.kind", "trajectory.centre", "trajectory.radius", "trajectory.omega",
     "trajectory.link_lengths", "trajectory.elbow", "trajectory.hold_q",
@@ -36,7 +40,7 @@ PLANT_PARAMS = {
     "gravity_mode", "rate_hz", "max_substep", "joints", "arm_file", "gravity",
     "initial_positions", "initial_velocities", "command_timeout", "lockstep",
     "wait_for_first_command", "publish_odometry", "publish_end_effector", "aux_every",
-    "diagnostics_period",
+    "diagnostics_period", "max_joint_velocity", "use_sim_time",
 }  # fmt: skip
 
 
@@ -72,8 +76,8 @@ def test_controller_list_get_describe(launch, peer):
     descs = _check_listing_and_descriptors(
         pc,
         CONTROLLER_PARAMS,
-        read_only={"rate_hz", "joints", "use_sim_time", "trigger", "spin_margin_us", "farc.delta0", "trajectory.kind"},
-        writable={"controller", "gravity_mode", "farc.beta", "farc.alpha", "state_timeout", "pd.kp"},
+        read_only={"rate_hz", "joints", "use_sim_time", "trigger", "spin_margin_us", "farc.delta0", "trajectory.kind", "learning.filter_bandwidth"},
+        writable={"controller", "gravity_mode", "farc.beta", "farc.alpha", "state_timeout", "pd.kp", "learning.beta", "learning.composite_gain"},
         ranges={
             "farc.beta": ("float", 1e-9, 1e9),
             "state_timeout": ("float", 1e-4, 10.0),

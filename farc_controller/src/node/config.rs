@@ -5,10 +5,10 @@
 //! descriptions and ranges. Read-only parameters can only be set at start-up
 //! (`--ros-args -p name:=value` or `--params-file`).
 
-use farc_controller::defaults;
 use farc_controller::pd::GravityLink;
 use farc_controller::trajectory::{Circle, Elbow, JointHold};
 use farc_controller::{FarcParams, FuzzyConfig, PdParams, Robustness, TrajectoryConfig};
+use farc_controller::{defaults, law};
 use ros_node::params::{ParamDecl, ParameterStore, Validator};
 use ros2_client::ParameterValue as V;
 
@@ -119,7 +119,7 @@ ros_node::declare_parameters! {
     /// the `farc.*` gains are Table 2's with the bounded variant's departures
     /// (`docs/paper-notes.md`); the paper's PD.
     pub struct Params, mod names {
-        controller: String = ("controller", ControllerKind::FarcLearning.as_str().to_string(), "Control law: farc-learning (the default: composite adaptation on the prediction error, W_hat kept positive definite, fuzzy sets over the trajectory's range, beta Lambda = 2000 N m/rad: docs/paper-notes.md, L1-L11; the farc.* and fuzzy.* parameters do not apply), farc (fuzzy adaptive robust with Table 2's gains, bounded by construction; beta Lambda = 25 000 N m/rad chatters at the torque limit after the thread stalls of a machine without real-time scheduling, L11), farc-printed (Eqs. 29-34 exactly as printed, Table 2's epsilon = 0.001, no projections; farc.delta_min, eps_hat_max, theta_max, theta_leakage, freeze_when_saturated and epsilon do not apply) or pd (the paper's PD baseline).")
+        controller: String = ("controller", ControllerKind::FarcLearning.as_str().to_string(), "Control law: farc-learning (the default: composite adaptation on the prediction error, W_hat kept positive definite, fuzzy sets over the trajectory's range, beta Lambda = 2000 N m/rad: docs/paper-notes.md, L1-L11; its gains are the learning.* parameters, the farc.* and fuzzy.* ones do not apply), farc (fuzzy adaptive robust with Table 2's gains, bounded by construction; beta Lambda = 25 000 N m/rad chatters at the torque limit after the thread stalls of a machine without real-time scheduling, L11), farc-printed (Eqs. 29-34 exactly as printed, Table 2's epsilon = 0.001, no projections; farc.delta_min, eps_hat_max, theta_max, theta_leakage, freeze_when_saturated and epsilon do not apply) or pd (the paper's PD baseline).")
             .constraints("one of: farc-learning, farc, farc-printed, pd");
         gravity_mode: String = (
             "gravity_mode",
@@ -199,6 +199,16 @@ ros_node::declare_parameters! {
             FarcParams::paper(2).robustness.freeze_when_saturated,
             "Stop adapting theta while the torque is limited (anti-windup).",
         );
+        // The learning variant's gains (controller farc-learning; its fuzzy partition follows
+        // the trajectory's range, docs/paper-notes.md L5, and is not a parameter).
+        learning_alpha: Vec<f64> = ("learning.alpha", vec![law::LEARNING_ALPHA; 2], "farc-learning: alpha, diagonal, one per joint [1/s] (docs/paper-notes.md, the learning variant).").float_range(0.0, BIG, 0.0);
+        learning_beta: f64 = ("learning.beta", law::LEARNING_BETA, "farc-learning: beta; beta Lambda is the feedback stiffness per unit inertia (default 80 x 25 = 2000 N m/rad).").float_range(1e-9, BIG, 0.0);
+        learning_lambda: Vec<f64> = ("learning.lambda", vec![law::LEARNING_LAMBDA; 2], "farc-learning: Lambda, diagonal, one per joint [1/s].").float_range(1e-9, BIG, 0.0);
+        learning_lambda_tracking: f64 = ("learning.lambda_tracking", law::LEARNING_LAMBDA_TRACKING, "farc-learning: tracking-error adaptation rates lambda_u = lambda_w (Eqs. 29-30).").float_range(0.0, BIG, 0.0);
+        learning_composite_gain: f64 = ("learning.composite_gain", law::LEARNING_COMPOSITE_GAIN, "farc-learning: normalized gain gamma [1/s] of the prediction-error update (Eq. L4); gamma dt <= 1.").float_range(0.0, BIG, 0.0);
+        learning_torque_scale: f64 = ("learning.torque_scale", law::LEARNING_TORQUE_SCALE, "farc-learning: torque scale tau_s [N m] of the normalization (Eq. L4).").float_range(1e-9, BIG, 0.0);
+        learning_outlier_threshold: f64 = ("learning.outlier_threshold", law::LEARNING_OUTLIER_THRESHOLD, "farc-learning: a prediction error above this [rad/s^2] is an outlier and is not learned from (Eq. L3).").float_range(1e-9, BIG, 0.0);
+        learning_filter_bandwidth: f64 = ("learning.filter_bandwidth", law::LEARNING_FILTER_BANDWIDTH, "farc-learning: bandwidth a [rad/s] of the filter a/(s+a) of the prediction error (Eq. L1).").float_range(1e-3, 1e4, 0.0).read_only();
         fuzzy_centres: Vec<f64> = (
             "fuzzy.centres",
             vec![-4.0, 0.0, 4.0],
@@ -461,6 +471,17 @@ impl Config {
         if controller == ControllerKind::FarcLearning {
             // Its fuzzy partition follows the reference's range (docs/paper-notes.md, L5).
             farc = FarcParams::learning_for(&trajectory);
+            farc.alpha = per_joint(names::learning_alpha, p.learning_alpha, n)?;
+            farc.beta = p.learning_beta;
+            farc.lambda = per_joint(names::learning_lambda, p.learning_lambda, n)?;
+            farc.lambda_u = p.learning_lambda_tracking;
+            farc.lambda_w = p.learning_lambda_tracking;
+            if let Some(c) = farc.composite.as_mut() {
+                c.gain = p.learning_composite_gain;
+                c.torque_scale = p.learning_torque_scale;
+                c.outlier_threshold = p.learning_outlier_threshold;
+                c.filter_bandwidth = p.learning_filter_bandwidth;
+            }
             farc.torque_limit = limit;
             farc.validate().map_err(|e| e.to_string())?;
         }
@@ -527,6 +548,33 @@ mod tests {
         expected.torque_limit = vec![200.0, 200.0];
         assert_eq!(c.farc, expected);
         assert_eq!(c.rate_hz, 1000);
+    }
+
+    /// The default law's gains are the `learning.*` parameters (the `farc.*` ones are the
+    /// other laws'): a set of `learning.beta` reaches it, one of `farc.beta` does not.
+    #[test]
+    fn learning_gains_are_the_learning_parameters_not_the_farc_ones() {
+        let c = Config::from_source(&store(vec![
+            (names::learning_beta.into(), V::Double(40.0)),
+            (names::learning_lambda_tracking.into(), V::Double(0.1)),
+            (names::learning_composite_gain.into(), V::Double(50.0)),
+            (names::farc_beta.into(), V::Double(7.0)),
+        ]))
+        .unwrap();
+        assert_eq!(c.controller, ControllerKind::FarcLearning);
+        assert_eq!(c.farc.beta, 40.0);
+        assert_eq!((c.farc.lambda_u, c.farc.lambda_w), (0.1, 0.1));
+        assert_eq!(c.farc.composite.as_ref().unwrap().gain, 50.0);
+        let farc = Config::from_source(&store(vec![
+            (names::controller.into(), s("farc")),
+            (names::learning_beta.into(), V::Double(40.0)),
+            (names::farc_beta.into(), V::Double(7.0)),
+        ]))
+        .unwrap();
+        assert_eq!(farc.farc.beta, 7.0);
+        let bad = Config::from_source(&store(vec![(names::learning_alpha.into(), da(&[0.2]))]))
+            .unwrap_err();
+        assert!(bad.contains(names::learning_alpha), "{bad}");
     }
 
     #[test]
