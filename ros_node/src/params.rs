@@ -345,7 +345,7 @@ impl ParamDecl {
 }
 
 /// A Rust type that a parameter of one ROS 2 type reads into and writes from (the field
-/// types of a [`declare_parameters!`] table).
+/// types of a [`declare_parameters!`](crate::declare_parameters) table).
 pub trait ParamKind: Sized {
     /// The value a default of this type is declared with.
     fn to_value(&self) -> ParameterValue;
