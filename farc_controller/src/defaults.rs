@@ -3,7 +3,7 @@
 //! defaults). The node's declaration table (`src/node/config.rs`) takes its defaults from
 //! here; nothing else spells these values.
 
-/// `rate_hz`: the control rate [Hz] (1 kHz, the paper's sampling).
+/// `rate_hz`: the control rate \[Hz\] (1 kHz, the paper's sampling).
 pub const RATE_HZ: u32 = 1000;
 /// `state_timeout` \[s\]: a joint state older than this is stale.
 pub const STATE_TIMEOUT_S: f64 = 0.05;
@@ -11,7 +11,7 @@ pub const STATE_TIMEOUT_S: f64 = 0.05;
 pub const MONITOR_EVERY: u32 = 10;
 /// `diagnostics_period` \[s\].
 pub const DIAGNOSTICS_PERIOD_S: f64 = 1.0;
-/// `spin_margin_us` [µs].
+/// `spin_margin_us` \[µs\].
 pub const SPIN_MARGIN_US: u32 = 50;
 /// `torque_limit` [N m], for every joint.
 pub const TORQUE_LIMIT_NM: f64 = 200.0;

@@ -3,7 +3,7 @@
 //! defaults). The node's declaration table (`src/node/config.rs`) takes its defaults from
 //! here; nothing else spells these values.
 
-/// `rate_hz`: the joint-state publication rate [Hz].
+/// `rate_hz`: the joint-state publication rate \[Hz\].
 pub const RATE_HZ: u32 = 1000;
 /// `max_substep` \[s\]: the longest RK4 step.
 pub const MAX_SUBSTEP_S: f64 = 2.5e-4;

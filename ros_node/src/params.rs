@@ -1362,6 +1362,44 @@ pub fn read_params_file(
         .collect())
 }
 
+/// Checks that the parameter file at `path` is [`params_yaml`]'s output for `node` and
+/// `decls`, and that the node's command line reads it back as exactly every declared
+/// default; the error says which part failed and how to regenerate the file.
+pub fn check_params_file(
+    node: &str,
+    decls: &[ParamDecl],
+    path: &std::path::Path,
+) -> Result<(), String> {
+    let shipped = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    if shipped != params_yaml(node, decls) {
+        return Err(format!(
+            "{} is stale: write `{node} --parameters-yaml` into it",
+            path.display()
+        ));
+    }
+    let read = read_params_file(node, path)?;
+    for d in decls {
+        let got = read.iter().find(|(name, _)| *name == d.descriptor.name);
+        if got.map(|(_, v)| v) != Some(&d.default) {
+            return Err(format!(
+                "{}: {} reads back as {got:?}, declared {:?}",
+                path.display(),
+                d.descriptor.name,
+                d.default
+            ));
+        }
+    }
+    if read.len() != decls.len() {
+        return Err(format!(
+            "{}: {} values for {} parameters",
+            path.display(),
+            read.len(),
+            decls.len()
+        ));
+    }
+    Ok(())
+}
+
 /// A Markdown table of declarations (name, type, default, range or constraint, run-time
 /// settable, description), as the README's "ROS 2 interface" section shows them. Each
 /// node prints its own with `--parameters-markdown`.
@@ -1455,18 +1493,12 @@ mod yaml_tests {
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("p.yaml");
         std::fs::write(&path, &text).unwrap();
-        let read = read_params_file("some_node", &path).unwrap();
+        check_params_file("some_node", &decls, &path).unwrap();
+        // And it fails on a file that is not the generated one.
+        std::fs::write(&path, text.replace("gain: 5.0", "gain: 5.5")).unwrap();
+        let stale = check_params_file("some_node", &decls, &path).unwrap_err();
+        assert!(stale.contains("stale"), "{stale}");
         std::fs::remove_dir_all(&dir).unwrap();
-        for d in &decls {
-            let got = read.iter().find(|(n, _)| *n == d.descriptor.name);
-            assert_eq!(
-                got.map(|(_, v)| v),
-                Some(&d.default),
-                "{}\n{text}",
-                d.descriptor.name
-            );
-        }
-        assert_eq!(read.len(), decls.len(), "{read:?}");
         assert!(text.lines().all(|l| l.len() <= 88), "{text}");
     }
 }

@@ -309,25 +309,9 @@ mod tests {
             env!("CARGO_MANIFEST_DIR"),
             "/../launch_scripts/params/plant_sim.yaml"
         );
-        let shipped = std::fs::read_to_string(path).unwrap();
-        assert_eq!(
-            shipped,
-            ros_node::params::params_yaml("plant_sim", &declarations()),
-            "{path} is stale: write `plant_sim --parameters-yaml` into it"
-        );
-        let read =
-            ros_node::params::read_params_file("plant_sim", std::path::Path::new(path)).unwrap();
         let decls = declarations();
-        assert_eq!(read.len(), decls.len());
-        for d in &decls {
-            let got = read.iter().find(|(name, _)| *name == d.descriptor.name);
-            assert_eq!(
-                got.map(|(_, v)| v),
-                Some(&d.default),
-                "{}",
-                d.descriptor.name
-            );
-        }
+        ros_node::params::check_params_file("plant_sim", &decls, std::path::Path::new(path))
+            .unwrap();
     }
 
     #[test]
