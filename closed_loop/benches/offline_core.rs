@@ -55,6 +55,12 @@ fn farc_step(c: &mut Criterion) {
         ("default_n2_81rules", FarcParams::paper(2)),
         ("as_printed_n2_81rules", FarcParams::paper_as_printed(2)),
         ("learning_n2_225_25rules", FarcParams::learning(2)),
+        ("learning_n2_with_identifier", {
+            let mut p = FarcParams::learning(2);
+            p.composite.as_mut().expect("composite").identifier =
+                Some(farc_controller::law::learning_identifier());
+            p
+        }),
     ] {
         let warm = warm_law(params);
         g.bench_function(name, |b| b.iter_custom(|iters| time_farc(&warm, iters)));

@@ -5,7 +5,7 @@
 //! `cargo run --release -p closed_loop --example learning_rates -- [--gamma G] [--lt L]
 //!  [--seed S] [--noise SCALE] [--orbit] [--fig8] [--heavy] [--qsets K] [--qdsets K] [--wps W]
 //!  [--freeze T] [--dur T]
-//!  [--anneal [--gf G] [--ta T] [--kappa K] [--ts T] [--tl T]]`
+//!  [--anneal [--gf G] [--ta T] [--kappa K] [--ts T] [--tl T]] [--identifier [--g0 G] [--g1 G] [--tid T]]`
 //!
 //! `--gamma`: composite gain γ (1/s); `--lt`: the tracking-error rates λ_u = λ_w (`--lw`
 //! sets λ_w alone); `--qsets`/`--qdsets`/`--wps`: sets per angle / per rate and width per
@@ -80,6 +80,14 @@ fn main() -> anyhow::Result<()> {
                 reset_ratio: get("--kappa", 4.0),
                 short_time: get("--ts", 0.5),
                 long_time: get("--tl", 20.0),
+            });
+        }
+        if args.iter().any(|a| a == "--identifier") {
+            let id = farc_controller::law::learning_identifier();
+            c.identifier = Some(farc_controller::composite::Identifier {
+                initial_gain: get("--g0", id.initial_gain),
+                final_gain: get("--g1", id.final_gain),
+                anneal_time: get("--tid", id.anneal_time),
             });
         }
     }

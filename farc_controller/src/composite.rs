@@ -40,10 +40,12 @@
 //! normalized squared prediction error over `T_short` is `kappa` times its mean over
 //! `T_long`: fast where the model is new or wrong, slow where it holds (paper-notes L12).
 //!
-//! (L12, optional, `CompositeParams::schedule`) The gain annealed from `gamma` to a final
-//! gain `gamma_f` with a time constant `T_a`, and back to `gamma` while the mean of the
-//! normalized squared prediction error over `T_short` is `kappa` times its mean over
-//! `T_long`: fast where the model is new or wrong, slow where it holds (paper-notes L12).
+//! (L13, optional, `CompositeParams::identifier`) A second model `theta_s` of the same
+//! structure, identified from the same filtered signals by the prediction error alone
+//! (Eq. L4 on `eps_s = y_hat_s - y`, no tracking-error term, the same projections) with a
+//! gain annealed from `gamma_s0` to `gamma_s1` over `T_s`; the law's own `theta` keeps its
+//! fast gain. It does not act on the torque; freezing the law (`Adaptation::Frozen`) holds
+//! this model (paper-notes L13).
 //!
 //! Nothing here allocates after construction.
 
@@ -71,6 +73,23 @@ pub struct CompositeParams {
     /// prediction error says the arm changed (Eq. L12). `None`: `gain` throughout.
     #[serde(default)]
     pub schedule: Option<GainSchedule>,
+    /// A slow identifier beside the law's model, held when the law is frozen (Eq. L13).
+    /// `None`: none.
+    #[serde(default)]
+    pub identifier: Option<Identifier>,
+}
+
+/// Eq. (L13): the identifier's gain `gamma_s(t) = g1 + (g0 - g1) exp(-t / T_s)`, `t` the
+/// time since the law started (or was reset).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Identifier {
+    /// `g0` [1/s], >= `g1`.
+    pub initial_gain: f64,
+    /// `g1` [1/s], >= 0.
+    pub final_gain: f64,
+    /// `T_s` \[s\], > 0.
+    pub anneal_time: f64,
 }
 
 /// Eq. (L12): `gamma(s) = gamma_f + (gamma - gamma_f) exp(-s / T_a)`, with `s` the time
@@ -137,6 +156,44 @@ impl GainSchedule {
     }
 }
 
+impl Identifier {
+    fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |name: &str, why: String| {
+            Err(ConfigError::invalid(
+                format!("composite.identifier.{name}"),
+                why,
+            ))
+        };
+        if !(self.final_gain.is_finite() && self.final_gain >= 0.0) {
+            return bad(
+                "final_gain",
+                format!("must be finite and >= 0, got {}", self.final_gain),
+            );
+        }
+        if !(self.initial_gain.is_finite() && self.initial_gain >= self.final_gain) {
+            return bad(
+                "initial_gain",
+                format!(
+                    "must be finite and >= final_gain, got {}",
+                    self.initial_gain
+                ),
+            );
+        }
+        if !(self.anneal_time.is_finite() && self.anneal_time > 0.0) {
+            return bad(
+                "anneal_time",
+                format!("must be finite and > 0, got {}", self.anneal_time),
+            );
+        }
+        Ok(())
+    }
+
+    /// `gamma_s(t)`.
+    pub fn gain_at(&self, t: f64) -> f64 {
+        self.final_gain + (self.initial_gain - self.final_gain) * (-t / self.anneal_time).exp()
+    }
+}
+
 impl CompositeParams {
     pub fn validate(&self) -> Result<(), ConfigError> {
         let pos = |name: &str, v: f64, inf_ok: bool| {
@@ -160,6 +217,9 @@ impl CompositeParams {
         }
         if let Some(g) = &self.schedule {
             g.validate(self.gain)?;
+        }
+        if let Some(id) = &self.identifier {
+            id.validate()?;
         }
         Ok(())
     }
@@ -302,10 +362,21 @@ pub struct CompositeState {
     pub gain: f64,
     /// Periods in which the schedule reset its clock.
     pub gain_resets: u64,
+    /// The identifier's model (Eq. L13), of the law's shapes; empty without an identifier.
+    pub theta_u_s: DMatrix<f64>,
+    pub theta_w_s: DMatrix<f64>,
+    /// Its prediction error `eps_s`.
+    pub eps_s: Vec<f64>,
+    /// Time since the identifier started \[s\].
+    pub identifier_time: f64,
 }
 
 impl CompositeState {
-    pub fn new(n: usize, m_u: usize, m_w: usize) -> Self {
+    /// The state of a law with `n` joints and `m_u`, `m_w` rules; with `identifier`, room
+    /// for the identifier's model (Eq. L13), allocated here once.
+    pub fn new(n: usize, m_u: usize, m_w: usize, identifier: bool) -> Self {
+        let (ru, rw) = if identifier { (n, n * n) } else { (0, 0) };
+        let (cu, cw) = if identifier { (m_u, m_w) } else { (0, 0) };
         CompositeState {
             phi_u: vec![0.0; m_u],
             phi_w: vec![0.0; n * m_w],
@@ -323,7 +394,25 @@ impl CompositeState {
             err_long: -1.0,
             gain: 0.0,
             gain_resets: 0,
+            theta_u_s: DMatrix::zeros(ru, cu),
+            theta_w_s: DMatrix::zeros(rw, cw),
+            eps_s: vec![0.0; n],
+            identifier_time: 0.0,
         }
+    }
+
+    /// Start the identifier (Eq. L13) from the law's current model (no-op without one).
+    pub fn start_identifier(&mut self, theta_u: &DMatrix<f64>, theta_w: &DMatrix<f64>) {
+        if self.has_identifier() {
+            self.theta_u_s.copy_from(theta_u);
+            self.theta_w_s.copy_from(theta_w);
+            self.identifier_time = 0.0;
+        }
+    }
+
+    /// Whether an identifier runs (its model has the law's shapes).
+    pub fn has_identifier(&self) -> bool {
+        self.theta_u_s.ncols() > 0
     }
 
     /// Forget the filters' past: the next step starts them from the measurement, with
@@ -392,6 +481,19 @@ impl CompositeState {
             }
             self.y_hat[i] = yh;
             self.eps[i] = yh - self.y[i];
+            if self.theta_u_s.ncols() > 0 {
+                let mut ys = 0.0;
+                for k in 0..m_u {
+                    ys += self.theta_u_s[(i, k)] * self.phi_u[k];
+                }
+                for j in 0..n {
+                    let phi = &self.phi_w[j * m_w..(j + 1) * m_w];
+                    for k in 0..m_w {
+                        ys += self.theta_w_s[(i * n + j, k)] * phi[k];
+                    }
+                }
+                self.eps_s[i] = ys - self.y[i];
+            }
         }
         self.qd_prev.copy_from_slice(qd);
         self.outlier = self.eps.iter().any(|e| e.abs() > p.outlier_threshold);
@@ -448,6 +550,23 @@ impl CompositeState {
             }
         };
         self.gain = gain;
+        if let (Some(id), true) = (&p.identifier, self.theta_u_s.ncols() > 0) {
+            let gs = (id.gain_at(self.identifier_time) * dt).min(1.0) / norm;
+            self.identifier_time += dt;
+            for i in 0..n {
+                let gu = gs * self.eps_s[i];
+                for k in 0..m_u {
+                    self.theta_u_s[(i, k)] -= gu * self.phi_u[k];
+                }
+                let gw = gu / s2;
+                for j in 0..n {
+                    let phi = &self.phi_w[j * m_w..(j + 1) * m_w];
+                    for k in 0..m_w {
+                        self.theta_w_s[(i * n + j, k)] -= gw * phi[k];
+                    }
+                }
+            }
+        }
         let g = (gain * dt).min(1.0) / norm;
         for i in 0..n {
             let gu = g * self.eps[i];
@@ -591,11 +710,12 @@ mod tests {
             torque_scale: 5.0,
             outlier_threshold: f64::INFINITY,
             schedule: None,
+            identifier: None,
         };
         let (u, w, dt) = (-3.0, 0.5, 1e-3);
         let mut th_u = DMatrix::zeros(1, 1);
         let mut th_w = DMatrix::from_element(1, 1, 0.1);
-        let mut s = CompositeState::new(1, 1, 1);
+        let mut s = CompositeState::new(1, 1, 1, false);
         let mut qd = 0.0;
         for k in 0..120_000 {
             let t = k as f64 * dt;
@@ -656,10 +776,11 @@ mod tests {
             torque_scale: 5.0,
             outlier_threshold: f64::INFINITY,
             schedule: Some(schedule()),
+            identifier: None,
         };
         let mut th_u = DMatrix::zeros(1, 1);
         let mut th_w = DMatrix::from_element(1, 1, 0.1);
-        let mut s = CompositeState::new(1, 1, 1);
+        let mut s = CompositeState::new(1, 1, 1, false);
         let mut qd = 0.0;
         let g = drive(&p, &mut s, (&mut th_u, &mut th_w), -3.0, 30.0, &mut qd);
         // Not reset since the start-up transient: within 5 % of gain_at(clock).
@@ -689,6 +810,7 @@ mod tests {
             torque_scale: 5.0,
             outlier_threshold: f64::INFINITY,
             schedule: None,
+            identifier: None,
         };
         let with = |f: fn(&mut GainSchedule)| {
             let mut sc = schedule();
@@ -715,6 +837,7 @@ mod tests {
         assert!(
             CompositeParams {
                 schedule: Some(schedule()),
+                identifier: None,
                 ..base
             }
             .validate()
@@ -730,10 +853,11 @@ mod tests {
             torque_scale: 1.0,
             outlier_threshold: f64::INFINITY,
             schedule: None,
+            identifier: None,
         };
         let mut th_u = DMatrix::zeros(1, 1);
         let mut th_w = DMatrix::from_element(1, 1, 0.1);
-        let mut s = CompositeState::new(1, 1, 1);
+        let mut s = CompositeState::new(1, 1, 1, false);
         let mut qd = 0.0;
         for _ in 0..1000 {
             s.measure(&p, &[qd], 1e-3, &th_u, &th_w);
@@ -759,10 +883,11 @@ mod tests {
             torque_scale: 1.0,
             outlier_threshold: f64::INFINITY,
             schedule: None,
+            identifier: None,
         };
         let mut th_u = DMatrix::zeros(1, 1);
         let mut th_w = DMatrix::from_element(1, 1, 0.0);
-        let mut s = CompositeState::new(1, 1, 1);
+        let mut s = CompositeState::new(1, 1, 1, false);
         s.measure(&p, &[0.0], 0.1, &th_u, &th_w);
         s.advance_regressors(&p, 0.1, &[1.0], &[1.0], &[0.0]);
         s.measure(&p, &[0.1], 0.1, &th_u, &th_w);
@@ -784,10 +909,11 @@ mod tests {
             torque_scale: 1.0,
             outlier_threshold: 10.0,
             schedule: None,
+            identifier: None,
         };
         let th_u = DMatrix::zeros(1, 1);
         let th_w = DMatrix::from_element(1, 1, 0.1);
-        let mut s = CompositeState::new(1, 1, 1);
+        let mut s = CompositeState::new(1, 1, 1, false);
         s.measure(&p, &[0.0], 1e-3, &th_u, &th_w);
         s.advance_regressors(&p, 1e-3, &[1.0], &[1.0], &[1.0]);
         s.measure(&p, &[1e-3], 1e-3, &th_u, &th_w);

@@ -240,6 +240,15 @@ pub const LEARNING_TORQUE_SCALE: f64 = 50.0;
 /// acceleration of a metre-long link; far above what a model inside its bounds misses by
 /// (after a ground -> orbit switch: ~15 rad/s^2 on Table 1's arm).
 pub const LEARNING_OUTLIER_THRESHOLD: f64 = 100.0;
+/// The identifier of Eq. (L13) as measured in paper-notes L13 (optional, not in
+/// `farc-learning`): its gain from 100 to 5 /s with a time constant of 20 s.
+pub fn learning_identifier() -> crate::composite::Identifier {
+    crate::composite::Identifier {
+        initial_gain: 100.0,
+        final_gain: 5.0,
+        anneal_time: 20.0,
+    }
+}
 
 /// Whether the law integrates its adaptive laws.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -432,6 +441,8 @@ impl FarcParams {
                 torque_scale: LEARNING_TORQUE_SCALE,
                 outlier_threshold: LEARNING_OUTLIER_THRESHOLD,
                 schedule: None,
+                // Optional (L13): measured, not the default.
+                identifier: None,
             }),
             ..Self::table2(n)
         }
@@ -718,7 +729,7 @@ impl FarcLaw {
             composite: params
                 .composite
                 .as_ref()
-                .map(|_| CompositeState::new(n, mu, mw)),
+                .map(|c| CompositeState::new(n, mu, mw, c.identifier.is_some())),
             adaptation: Adaptation::Running,
             x: vec![0.0; 2 * n],
             qdd_r: zv(),
@@ -748,6 +759,7 @@ impl FarcLaw {
         }
         if let Some(c) = &mut self.composite {
             c.reset();
+            c.start_identifier(&s.theta_u, &s.theta_w);
         }
         s.eps_u.fill(0.0);
         s.eps_w.fill(0.0);
@@ -804,7 +816,17 @@ impl FarcLaw {
     }
 
     /// Run or hold every adaptive law (see [`Adaptation`]). The state is kept either way.
+    ///
+    /// With an identifier (Eq. L13), freezing holds the identifier's model: it replaces the
+    /// law's `theta_u`, `theta_w` (the law's own estimate is the fast, local one).
     pub fn set_adaptation(&mut self, adaptation: Adaptation) {
+        if adaptation == Adaptation::Frozen
+            && self.adaptation == Adaptation::Running
+            && let Some(c) = self.composite.as_ref().filter(|c| c.has_identifier())
+        {
+            self.state.theta_u.copy_from(&c.theta_u_s);
+            self.state.theta_w.copy_from(&c.theta_w_s);
+        }
         self.adaptation = adaptation;
     }
 
@@ -844,6 +866,13 @@ impl FarcLaw {
             return Err(ConfigError::invalid(
                 "w_init",
                 "the initial W_hat only matters at start-up",
+            ));
+        }
+        let identifier = |p: &FarcParams| p.composite.as_ref().map(|c| c.identifier.is_some());
+        if identifier(&params) != identifier(&self.params) {
+            return Err(ConfigError::invalid(
+                "composite.identifier",
+                "the identifier cannot be switched on or off at run time",
             ));
         }
         if params.composite.is_some() != self.params.composite.is_some() {
@@ -1075,9 +1104,19 @@ impl FarcLaw {
                 }
             }
         }
-        // W_hat symmetric positive definite, Eq. (L6).
+        // W_hat symmetric positive definite, Eq. (L6); the identifier's model too (L13),
+        // and its theta_u kept in the law's box.
         if let Some(b) = &p.w_spd {
             b.project(&mut st.theta_w, n);
+        }
+        if let Some(c) = self.composite.as_mut().filter(|c| c.has_identifier()) {
+            if let Some(b) = &p.w_spd {
+                b.project(&mut c.theta_w_s, n);
+            }
+            let boxed = rb.theta_u_box;
+            if boxed.is_finite() {
+                c.theta_u_s.apply(|v| *v = v.clamp(-boxed, boxed));
+            }
         }
         if let (Some(c), Some(cp)) = (&mut self.composite, &p.composite) {
             c.advance_regressors(cp, dt, xi_u, xi_w, t.tau.as_slice());
@@ -1437,6 +1476,92 @@ mod tests {
         law.set_adaptation(Adaptation::Running);
         law.step(&q, &qd, &r, 1e-3).unwrap();
         assert_ne!(law.state(), &held);
+    }
+
+    /// A trajectory of states that excites the model: the circle's reference with an error
+    /// that changes sign, for `k` periods.
+    fn exciting_state(k: usize) -> ([f64; 2], [f64; 2], RefSample) {
+        let traj = crate::trajectory::TrajectoryConfig::default();
+        let t = k as f64 * 1e-3;
+        let mut r = RefSample::zeros(2);
+        traj.sample(t, &mut r);
+        let off = 0.05 * (7.0 * t).sin();
+        ([r.q[0] + off, r.q[1] - off], [r.qd[0] + off, r.qd[1]], r)
+    }
+
+    /// Eq. (L13): the identifier does not act on the torque while the law runs (every torque
+    /// equal to the bit to a law without it), its model stays in the law's sets (each rule
+    /// of `W_s` symmetric with eigenvalues in the bounds, `theta_u_s` in the box), and
+    /// freezing the law holds that model, which differs from the law's own.
+    #[test]
+    fn identifier_leaves_the_running_torque_unchanged_and_is_the_model_a_frozen_law_holds() {
+        let without = FarcParams::learning(2);
+        let mut with = without.clone();
+        with.composite.as_mut().unwrap().identifier = Some(learning_identifier());
+        let mut a = FarcLaw::new(with).unwrap();
+        let mut b = FarcLaw::new(without).unwrap();
+        for k in 0..5000 {
+            let (q, qd, r) = exciting_state(k);
+            let ta = a.step(&q, &qd, &r, 1e-3).unwrap().tau.clone();
+            let tb = b.step(&q, &qd, &r, 1e-3).unwrap().tau.clone();
+            assert_eq!(ta, tb, "period {k}");
+        }
+        assert_eq!(a.state(), b.state());
+        let c = a.composite().unwrap();
+        let (tu_s, tw_s) = (c.theta_u_s.clone(), c.theta_w_s.clone());
+        assert!(
+            (&tu_s - &a.state().theta_u).abs().max() > 1e-3,
+            "the identifier's own model"
+        );
+        let boxed = a.params().robustness.theta_u_box;
+        assert!(
+            tu_s.iter().all(|v| v.abs() <= boxed),
+            "theta_u_s in the box"
+        );
+        for k in 0..tw_s.ncols() {
+            let w = nalgebra::Matrix2::new(tw_s[(0, k)], tw_s[(1, k)], tw_s[(2, k)], tw_s[(3, k)]);
+            assert_eq!(w[(0, 1)], w[(1, 0)], "rule {k}");
+            let e = w.symmetric_eigen().eigenvalues;
+            assert!(
+                e.min() >= LEARNING_W_MIN - 1e-12 && e.max() <= LEARNING_W_MAX + 1e-12,
+                "rule {k}: {e}"
+            );
+        }
+        a.set_adaptation(Adaptation::Frozen);
+        assert_eq!(a.state().theta_u, tu_s);
+        assert_eq!(a.state().theta_w, tw_s);
+        b.set_adaptation(Adaptation::Frozen);
+        assert_ne!(
+            b.state().theta_u,
+            tu_s,
+            "without it, freezing holds the law's own model"
+        );
+    }
+
+    #[test]
+    fn identifier_validation_names_the_field_and_it_cannot_be_toggled_at_run_time() {
+        let with = |f: fn(&mut crate::composite::Identifier)| {
+            let mut p = FarcParams::learning(2);
+            let mut id = learning_identifier();
+            f(&mut id);
+            p.composite.as_mut().unwrap().identifier = Some(id);
+            p
+        };
+        let p = with(|id| id.final_gain = 200.0);
+        assert_eq!(
+            p.validate().unwrap_err().name,
+            "composite.identifier.initial_gain"
+        );
+        let p = with(|id| id.anneal_time = 0.0);
+        assert_eq!(
+            p.validate().unwrap_err().name,
+            "composite.identifier.anneal_time"
+        );
+        let mut law = FarcLaw::new(with(|_| ())).unwrap();
+        assert_eq!(
+            law.set_params(FarcParams::learning(2)).unwrap_err().name,
+            "composite.identifier"
+        );
     }
 
     #[test]

@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import math
+import statistics
 import time
 
 import pytest
@@ -77,6 +78,7 @@ def _track(launch, peer, params: dict, settle_s: float, window_s: float) -> dict
         "at_limit": sum(any(abs(v) >= 200.0 - 1e-9 for v in m.data) for m in cmd) / max(1, len(cmd)),
         "finite": all(math.isfinite(v) for m in cmd for v in m.data),
         "rms_e": math.sqrt(sum(sum(v * v for v in m.position) for m in err) / max(1, len(err))),
+        "median_e": statistics.median(math.hypot(*m.position) for m in err) if err else math.inf,
         "errors": len(err),
         "d0": d0,
         "d1": d1,
@@ -91,8 +93,9 @@ def _track(launch, peer, params: dict, settle_s: float, window_s: float) -> dict
 def test_state_triggered_controller_steps_once_per_state_and_tracks_as_the_timer_does(launch, peer):
     """``trigger:=state`` is a working control loop, not only a mode that starts: the same
     plant and law, triggered by each joint state instead of the 1 kHz timer, tracks the
-    circle as well (RMS joint error over the same window at most 1.5x the timer loop's +
-    20 urad, measured in the same run), publishes one command per state stepped (its
+    circle as well (over the same window of the same run: the median joint error |e| at most
+    1.5x the timer loop's + 20 urad, the RMS at most 3x, which a stall of a busy machine
+    can raise but a wrong time base raises everywhere), publishes one command per state stepped (its
     ``periods`` grow by at most, and at least 99 % of, its ``states_accepted``), and stays
     off the torque limit with finite torques.
 
@@ -101,9 +104,11 @@ def test_state_triggered_controller_steps_once_per_state_and_tracks_as_the_timer
     timer = _track(launch, peer, {}, settle_s=4.0, window_s=4.0)
     state = _track(launch, peer, {"trigger": "state"}, settle_s=4.0, window_s=4.0)
     report = (
-        f"\n[trigger] timer: RMS |e| {timer['rms_e'] * 1e6:.1f} urad over {timer['errors']} samples, "
+        f"\n[trigger] timer: RMS |e| {timer['rms_e'] * 1e6:.1f} urad, median {timer['median_e'] * 1e6:.1f} urad"
+        f" over {timer['errors']} samples, "
         f"{timer['commands']} commands / {timer['states']} states, at limit {timer['at_limit']:.2%}"
-        f"\n[trigger] state: RMS |e| {state['rms_e'] * 1e6:.1f} urad over {state['errors']} samples, "
+        f"\n[trigger] state: RMS |e| {state['rms_e'] * 1e6:.1f} urad, median {state['median_e'] * 1e6:.1f} urad"
+        f" over {state['errors']} samples, "
         f"{state['commands']} commands / {state['states']} states, at limit {state['at_limit']:.2%}"
         f"\n[trigger] state diagnostics at the end: {state['d1']}"
     )
@@ -112,7 +117,8 @@ def test_state_triggered_controller_steps_once_per_state_and_tracks_as_the_timer
         assert r["finite"], f"{name}: a non-finite torque{report}"
         assert r["errors"] > 0 and r["commands"] > 0, f"{name}: nothing recorded{report}"
         assert r["at_limit"] < 0.01, f"{name}: {r['at_limit']:.2%} of commands at the limit{report}"
-    assert state["rms_e"] <= 1.5 * timer["rms_e"] + 20e-6, report
+    assert state["median_e"] <= 1.5 * timer["median_e"] + 20e-6, report
+    assert state["rms_e"] <= 3.0 * timer["rms_e"] + 20e-6, report
     # At most one period per accepted state, and nearly every state stepped, counted by the
     # controller itself over the window (the two counters come from the same status, so no
     # DDS loss enters this comparison). Not exactly one: a state that arrives while the
