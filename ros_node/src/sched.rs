@@ -375,10 +375,17 @@ mod tests {
         }
         std::thread::sleep(Duration::from_millis(5));
         let b = s.sample().unwrap();
-        // At least part of the 20 ms spin ran on a CPU (the rest may have waited for one).
+        // Part of the 20 ms spin ran on a CPU or waited for one. Not all of it is counted:
+        // time the hypervisor takes from the VM is neither (seen with both cores of a
+        // 2-core VM busy with a parallel build: 3.0 ms on CPU + 4.5 ms waiting of 20 ms),
+        // so the bound is 1 ms, which a counter that does not move cannot reach.
         assert!(
-            b.on_cpu_ns - a.on_cpu_ns + (b.run_delay_ns - a.run_delay_ns) >= 10_000_000,
+            b.on_cpu_ns - a.on_cpu_ns + (b.run_delay_ns - a.run_delay_ns) >= 1_000_000,
             "{a:?} -> {b:?}"
+        );
+        assert!(
+            b.on_cpu_ns > a.on_cpu_ns,
+            "the spin ran on a CPU: {a:?} -> {b:?}"
         );
         assert!(b.voluntary > a.voluntary, "the sleep is a voluntary switch");
         // Another thread's reader sees that thread, not this one.
