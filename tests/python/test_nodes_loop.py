@@ -4,7 +4,7 @@
    default QoS (reliable) *and* with ``qos_profile_sensor_data`` (best effort), at about
    the control rate (1 kHz), two finite values each.
 2. With ``trigger:=state`` the loop tracks as it does with the timer (same run, same
-   window), steps nearly every state and never one twice, off the torque limit.
+   window), steps most states and never one twice, off the torque limit.
 """
 
 from __future__ import annotations
@@ -96,7 +96,7 @@ def test_state_triggered_controller_steps_once_per_state_and_tracks_as_the_timer
     circle as well (over the same window of the same run: the median joint error |e| at most
     1.5x the timer loop's + 20 urad, the RMS at most 3x, which a stall of a busy machine
     can raise but a wrong time base raises everywhere), publishes one command per state stepped (its
-    ``periods`` grow by at most, and at least 99 % of, its ``states_accepted``), and stays
+    ``periods`` grow by at most, and at least 90 % of, its ``states_accepted``), and stays
     off the torque limit with finite torques.
 
     Fails if the state trigger stepped on the wrong time base (a phantom error of
@@ -119,12 +119,13 @@ def test_state_triggered_controller_steps_once_per_state_and_tracks_as_the_timer
         assert r["at_limit"] < 0.01, f"{name}: {r['at_limit']:.2%} of commands at the limit{report}"
     assert state["median_e"] <= 1.5 * timer["median_e"] + 20e-6, report
     assert state["rms_e"] <= 3.0 * timer["rms_e"] + 20e-6, report
-    # At most one period per accepted state, and nearly every state stepped, counted by the
+    # At most one period per accepted state, and most states stepped, counted by the
     # controller itself over the window (the two counters come from the same status, so no
     # DDS loss enters this comparison). Not exactly one: a state that arrives while the
-    # previous one is being stepped replaces it in the latest-wins buffer (3 of 4500 here).
+    # previous one is being stepped replaces it in the latest-wins buffer (measured: 3 of
+    # 4500 idle; 133 of 4715, 2.8 %, with both cores busy with a parallel build), hence 90 %.
     d = lambda k: int(state["d1"][k]) - int(state["d0"][k])  # noqa: E731
-    assert 0.99 * d("states_accepted") <= d("periods") <= d("states_accepted"), (
+    assert 0.9 * d("states_accepted") <= d("periods") <= d("states_accepted"), (
         f"periods +{d('periods')}, states_accepted +{d('states_accepted')}{report}"
     )
     assert d("step_failures") == 0 and d("state_samples_repeated") == 0, report
