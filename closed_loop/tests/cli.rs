@@ -382,3 +382,21 @@ fn unwritable_output_exits_1_and_names_the_path() {
         assert!(err.contains("/proc/farc_nope"), "{args:?}: {err}");
     }
 }
+
+/// The help text is a user's: units read `[s]`, never with the backslashes that escape
+/// them for rustdoc.
+#[test]
+fn help_shows_units_in_plain_brackets() {
+    for sub in ["run", "soak", "paper", "study", "learning"] {
+        let o = bin().args([sub, "--help"]).output().unwrap();
+        assert!(o.status.success(), "{sub} --help: {o:?}");
+        let help = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            !help.contains('\\'),
+            "{sub} --help shows a backslash:\n{help}"
+        );
+    }
+    let o = bin().args(["run", "--help"]).output().unwrap();
+    let help = String::from_utf8_lossy(&o.stdout);
+    assert!(help.contains("Simulated time [s]"), "{help}");
+}

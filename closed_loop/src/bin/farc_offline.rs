@@ -4,6 +4,11 @@
 //!   orbit, ground-then-orbit), CSV time series, Figs. 3–7 as PNG, a summary table.
 //! - `farc_offline run ...`: one scenario with one controller, any options.
 //! - `farc_offline study --out docs/results.md`: every measured case, as Markdown.
+//!
+//! The options' doc comments are the `--help` text first: units are written `[s]`, as a
+//! user reads them, not escaped for rustdoc (whose escapes clap would print), so the
+//! bracketed units are not intra-doc links here.
+#![allow(rustdoc::broken_intra_doc_links)]
 
 use std::fs::File;
 use std::io::{BufWriter, IsTerminal};
@@ -97,25 +102,25 @@ enum Command {
     Run {
         #[arg(long, value_enum, default_value = "ground")]
         model: Model,
-        /// Switch time for `--model switch` \[s\], before `--duration`.
+        /// Switch time for `--model switch` [s], before `--duration`.
         #[arg(long, default_value_t = 5.0, value_parser = positive, allow_hyphen_values = true)]
         switch_at: f64,
         #[arg(long, value_enum, default_value = "farc-learning")]
         controller: Named,
-        /// Simulated time \[s\].
+        /// Simulated time [s].
         #[arg(long, default_value_t = 10.0, value_parser = positive, allow_hyphen_values = true)]
         duration: f64,
-        /// Control rate \[Hz\].
+        /// Control rate [Hz].
         #[arg(long, default_value_t = 1000.0, value_parser = positive, allow_hyphen_values = true)]
         rate: f64,
         /// RK4 sub-steps per control period.
         #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
         substeps: u32,
-        /// Initial joint error \[rad\], one value per joint, comma separated (e.g.
+        /// Initial joint error [rad], one value per joint, comma separated (e.g.
         /// `0.1,-0.05`). Without it the arm starts on the reference.
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         initial_error: Vec<f64>,
-        /// Noise std on measured q \[rad\] (0 = none).
+        /// Noise std on measured q [rad] (0 = none).
         #[arg(long, default_value_t = 0.0, value_parser = non_negative, allow_hyphen_values = true)]
         noise_q: f64,
         /// Noise std on measured qd [rad/s] (0 = none).
@@ -138,7 +143,7 @@ enum Command {
         /// rules), and an arm of n != 2 joints tracks a joint-space sinusoid instead of the
         /// Table 2 circle (whose inverse kinematics is two-link): joints 1 and 2 as the
         /// study's figure-eight (q1 = -1.0 + 0.5 sin t, q2 = 1.8 + 0.4 sin 2t), each further
-        /// joint i q_i = -0.8 + 0.3 sin(1.5 t + 0.5 i) \[rad\].
+        /// joint i q_i = -0.8 + 0.3 sin(1.5 t + 0.5 i) [rad].
         #[arg(long)]
         arm: Option<PathBuf>,
         /// CSV output file (written row by row as the run goes: memory does not grow with
@@ -165,19 +170,19 @@ enum Command {
         controller: Named,
         #[arg(long, value_enum, default_value = "ground")]
         model: Model,
-        /// Period of `--model alternate` \[s\].
+        /// Period of `--model alternate` [s].
         #[arg(long, default_value_t = 600.0, value_parser = positive, allow_hyphen_values = true)]
         period: f64,
-        /// Simulated time \[s\] (4 h = 14400).
+        /// Simulated time [s] (4 h = 14400).
         #[arg(long, default_value_t = 3600.0, value_parser = positive, allow_hyphen_values = true)]
         duration: f64,
-        /// Length of each reported window \[s\].
+        /// Length of each reported window [s].
         #[arg(long, default_value_t = 600.0, value_parser = positive, allow_hyphen_values = true)]
         window: f64,
         /// Seeds of the measurement noise, comma separated: one run per seed.
         #[arg(long, value_delimiter = ',', default_values_t = [1u64, 2, 3])]
         seeds: Vec<u64>,
-        /// Noise std on measured q \[rad\] (0 = none).
+        /// Noise std on measured q [rad] (0 = none).
         #[arg(long, default_value_t = 1e-4, value_parser = non_negative, allow_hyphen_values = true)]
         noise_q: f64,
         /// Noise std on measured qd [rad/s] (0 = none).
@@ -194,7 +199,7 @@ enum Command {
     Study {
         #[arg(long, default_value = "docs/results.md")]
         out: PathBuf,
-        /// Length of the long ground run \[s\].
+        /// Length of the long ground run [s].
         #[arg(long, default_value_t = 900.0, value_parser = positive, allow_hyphen_values = true)]
         long: f64,
         /// Cases run at once (default: the available cores; 1 = one after the other). The
