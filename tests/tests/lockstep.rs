@@ -34,11 +34,31 @@ fn lockstep_dds_loop_matches_the_offline_runner() {
     let _ = topics::JointStatesTopic::NAME;
 
     let mut plant = NodeProcess::start("plant_sim", domain, &["-p", "lockstep:=true"]);
+    // The recorder is a volatile reader: a state written before it is matched is not
+    // resent to it. Under a parallel build its discovery once took longer than the
+    // controller's, and the state at t = 0 was missed (loaded run, 2026-12-22). So the
+    // controller starts only once the recorder has the first state (the lockstep plant
+    // publishes it again every second until a command comes), and nothing after it can be
+    // missed by a late match.
+    let mut states: BTreeMap<i64, msgs::JointState> = BTreeMap::new();
+    let matched_by = Instant::now() + Duration::from_secs(60);
+    while !states.contains_key(&0) {
+        assert!(
+            Instant::now() < matched_by,
+            "the recorder got no state at t = 0 within 60 s\nplant:\n{}",
+            plant.log()
+        );
+        match sub.take() {
+            Ok(Some((msg, _))) => {
+                states.insert(msg.header.stamp.to_nanos(), msg);
+            }
+            _ => std::thread::sleep(Duration::from_millis(1)),
+        }
+    }
     let mut ctrl = NodeProcess::start("farc_controller", domain, &["-p", "use_sim_time:=true"]);
 
     // Record until 2 s of simulated time.
     let end_ns = 2_000_000_000i64;
-    let mut states: BTreeMap<i64, msgs::JointState> = BTreeMap::new();
     let deadline = Instant::now() + Duration::from_secs(90);
     while states.keys().next_back().is_none_or(|&t| t < end_ns) {
         assert!(
