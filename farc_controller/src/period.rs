@@ -242,6 +242,7 @@ pub struct Counts {
     periods: u64,
     by_status: [u64; StatusKind::ALL.len()],
     held: u64,
+    superseded: u64,
 }
 
 impl Counts {
@@ -264,6 +265,14 @@ impl Counts {
     /// stepped (counted also under the status of that step).
     pub fn held(&self) -> u64 {
         self.held
+    }
+
+    /// Accepted states that no period stepped: a newer one replaced each in the latest-wins
+    /// sample before a period took it (from the gaps in [`Sample::seq`] between the states
+    /// stepped; a stale state that a newer one replaced is among them). With every state
+    /// stepped once, the steps plus these are the newest stepped state's `seq`.
+    pub fn superseded(&self) -> u64 {
+        self.superseded
     }
 }
 
@@ -614,7 +623,7 @@ impl<T: LoopTime> ControlCore<T> {
                         (deadline, status, 0.0, true, false)
                     }
                     (Some(s), _) if fresh_at(woke) => {
-                        self.last_seq = s.seq;
+                        self.take_seq(s.seq);
                         let age = self.stamp_age.age(s.stamp, s.received);
                         let t0 = *self.t0.get_or_insert(s.received);
                         let dt = self.period_s * (1 + skipped + self.held_periods) as f64;
@@ -635,7 +644,7 @@ impl<T: LoopTime> ControlCore<T> {
                 let fresh = fresh_at(now);
                 match state {
                     Some(s) if s.seq != self.last_seq && fresh => {
-                        self.last_seq = s.seq;
+                        self.take_seq(s.seq);
                         let t0 = *self.t0.get_or_insert(s.stamp);
                         let dt = match self.last_stamp {
                             Some(l) if s.stamp > l => s.stamp.seconds_since(l),
@@ -663,7 +672,7 @@ impl<T: LoopTime> ControlCore<T> {
                     if s.seq != self.last_seq
                         && self.next_deadline.is_none_or(|d| s.stamp >= d) =>
                 {
-                    self.last_seq = s.seq;
+                    self.take_seq(s.seq);
                     let t0 = *self.t0.get_or_insert(s.stamp);
                     let dt = self.last_stamp.map_or(self.period_s, |l| {
                         s.stamp.seconds_since(l).max(self.period_s)
@@ -734,6 +743,14 @@ impl<T: LoopTime> ControlCore<T> {
                 Status::StepFailed(e.into())
             }
         }
+    }
+
+    /// The state numbered `seq` is stepped: the ones between it and the last stepped were
+    /// superseded (a `seq` at or below the last, as after a restarted subscriber, counts
+    /// none).
+    fn take_seq(&mut self, seq: u64) {
+        self.counts.superseded += seq.saturating_sub(self.last_seq + 1);
+        self.last_seq = seq;
     }
 
     /// No fresh state: zero torque.
@@ -1283,6 +1300,35 @@ mod tests {
         assert_eq!(due(&mut c, &mut law, wake(12 * MS), s3).2, 1e-3);
         assert_eq!(c.counts().periods(), 3);
         assert_eq!(c.counts().of(StatusKind::Ok), 3);
+    }
+
+    #[test]
+    fn states_replaced_before_a_period_took_them_are_counted_superseded_on_every_trigger() {
+        let wake_state = |ns| Wake::State { now: ns };
+        for trigger in [Trigger::State, Trigger::Timer] {
+            let (mut c, mut law) = (core(trigger), Probe::new());
+            let wake = |k: i64| match trigger {
+                Trigger::State => wake_state(k * MS),
+                _ => tick(k * MS),
+            };
+            // States 1, 2 and 3 arrive before the first period: 3 is stepped, 1 and 2 were
+            // replaced. Then 4 is stepped, 5-9 replaced, 10 stepped.
+            due(&mut c, &mut law, wake(1), sample(3, MS, MS));
+            assert_eq!(c.counts().superseded(), 2, "{trigger:?}");
+            due(&mut c, &mut law, wake(2), sample(4, 2 * MS, 2 * MS));
+            assert_eq!(
+                c.counts().superseded(),
+                2,
+                "{trigger:?}: none between 3 and 4"
+            );
+            due(&mut c, &mut law, wake(3), sample(10, 3 * MS, 3 * MS));
+            assert_eq!(c.counts().superseded(), 7, "{trigger:?}");
+            assert_eq!(law.steps.len(), 3, "{trigger:?}");
+            assert_eq!(law.steps.len() as u64 + c.counts().superseded(), 10);
+            // A renumbered stream (a restarted subscriber) supersedes nothing.
+            due(&mut c, &mut law, wake(4), sample(1, 4 * MS, 4 * MS));
+            assert_eq!(c.counts().superseded(), 7, "{trigger:?}");
+        }
     }
 
     #[test]

@@ -96,8 +96,9 @@ def test_state_triggered_controller_steps_once_per_state_and_tracks_as_the_timer
     circle as well (over the same window of the same run: the median joint error |e| at most
     1.5x the timer loop's + 20 urad, the RMS at most 3x, which a stall of a busy machine
     can raise but a wrong time base raises everywhere), publishes one command per state stepped (its
-    ``periods`` grow by at most, and at least 90 % of, its ``states_accepted``), and stays
-    off the torque limit with finite torques.
+    ``periods`` grow by at most its ``states_accepted``, and every accepted state it did not
+    step is counted in ``states_superseded``), and stays off the torque limit with finite
+    torques.
 
     Fails if the state trigger stepped on the wrong time base (a phantom error of
     q_d's speed times a period), skipped states, or published twice per state."""
@@ -119,13 +120,21 @@ def test_state_triggered_controller_steps_once_per_state_and_tracks_as_the_timer
         assert r["at_limit"] < 0.01, f"{name}: {r['at_limit']:.2%} of commands at the limit{report}"
     assert state["median_e"] <= 1.5 * timer["median_e"] + 20e-6, report
     assert state["rms_e"] <= 3.0 * timer["rms_e"] + 20e-6, report
-    # At most one period per accepted state, and most states stepped, counted by the
-    # controller itself over the window (the two counters come from the same status, so no
-    # DDS loss enters this comparison). Not exactly one: a state that arrives while the
-    # previous one is being stepped replaces it in the latest-wins buffer (measured: 3 of
-    # 4500 idle; 133 of 4715, 2.8 %, with both cores busy with a parallel build), hence 90 %.
+    # At most one period per accepted state, and every accepted state either stepped or
+    # counted superseded, by the controller itself over the window (the counters come from
+    # the same status, so no DDS loss enters this comparison). A state that arrives while
+    # the previous one is being stepped replaces it in the latest-wins buffer (measured: 3
+    # of 4500 idle; 133 of 4715, 2.8 %, and 433 of 4328, 10 %, with both cores busy with
+    # parallel builds, 2026-12-22). The two ends of the window may each see up to the
+    # states the subscriber accepted since the loop last ran (a stall: 5-40 ms here), hence
+    # the 1 % + 50 allowance; a loop that stepped a state twice, or lost states without
+    # counting them, breaks it.
     d = lambda k: int(state["d1"][k]) - int(state["d0"][k])  # noqa: E731
-    assert 0.9 * d("states_accepted") <= d("periods") <= d("states_accepted"), (
-        f"periods +{d('periods')}, states_accepted +{d('states_accepted')}{report}"
+    accounted = d("periods") + d("states_superseded")
+    assert d("periods") <= d("states_accepted"), f"periods +{d('periods')}, states_accepted +{d('states_accepted')}{report}"
+    assert abs(accounted - d("states_accepted")) <= 0.01 * d("states_accepted") + 50, (
+        f"periods +{d('periods')} + superseded +{d('states_superseded')} against states_accepted "
+        f"+{d('states_accepted')}{report}"
     )
+    assert d("states_superseded") < 0.5 * d("states_accepted"), f"most states never stepped{report}"
     assert d("step_failures") == 0 and d("state_samples_repeated") == 0, report

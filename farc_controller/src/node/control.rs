@@ -265,6 +265,8 @@ pub struct DiagSnapshot {
     new_drops: u64,
     stale_periods: u64,
     held_periods: u64,
+    /// Accepted states no period stepped (a newer one replaced each first).
+    states_superseded: u64,
     /// Steps on a state that arrived more than one period late by its stamp (since start),
     /// and the latest such lateness in the window \[s\] (`period::StampAge`).
     late_states: u64,
@@ -639,6 +641,7 @@ pub fn diagnostics_message(
         KeyValue::new("run_wake_latency_max_us", ins_us(snap.run_wake.max_ns)),
         KeyValue::new("stale_periods", snap.stale_periods.to_string()),
         KeyValue::new("held_periods", snap.held_periods.to_string()),
+        KeyValue::new("states_superseded", snap.states_superseded.to_string()),
         KeyValue::new("late_states", snap.late_states.to_string()),
         KeyValue::new(
             "state_late_max_ms",
@@ -980,6 +983,7 @@ impl ControlLoop {
             new_drops,
             stale_periods: counts.without_state(),
             held_periods: counts.held(),
+            states_superseded: counts.superseded(),
             late_states: self.late_states,
             window_state_late_max_s: std::mem::take(&mut self.window_state_late_max_s),
             step_failures: counts.of(StatusKind::StepFailed),
