@@ -576,21 +576,36 @@ class ParamClient:
         # Fast DDS: the first reply to a fresh client lags ~3 s unless it spins a little.
         peer.spin_for(0.25)
 
+    def _read(self, request: Callable[[], Any]):
+        """A read-only request (list, get, describe), asked once more if no answer comes in
+        10 s. Beside parallel builds one `get_parameters` got no answer at all (2026-12-22,
+        `test_namespace`, after `wait_for_services` had found the services): most likely
+        the reply was written before the node's reply writer had matched this client's
+        reply reader, and a volatile writer does not resend to a reader matched later
+        (rmw_fastrtps waits for that match; ros2-client's `Server` does not expose its
+        writer to do so). Not located further. Each retry is printed, so a run shows it;
+        `set` is never repeated."""
+        try:
+            return self.peer.call(request())
+        except AssertionError as e:
+            print(f"[param] {self.remote}: {e}; asking once more (a lost reply)")
+            return self.peer.call(request())
+
     def list(self) -> list[str]:
-        return list(self.peer.call(self.client.list_parameters()).result.names)
+        return list(self._read(self.client.list_parameters).result.names)
 
     def get(self, *names: str) -> list[Any]:
         """Python values (None for NOT_SET)."""
         from rclpy.parameter import parameter_value_to_python
 
-        values = self.peer.call(self.client.get_parameters(list(names))).values
+        values = self._read(lambda: self.client.get_parameters(list(names))).values
         return [parameter_value_to_python(v) for v in values]
 
     def get1(self, name: str) -> Any:
         return self.get(name)[0]
 
     def describe(self, *names: str) -> list[Any]:
-        return list(self.peer.call(self.client.describe_parameters(list(names))).descriptors)
+        return list(self._read(lambda: self.client.describe_parameters(list(names))).descriptors)
 
     def set(self, name: str, value: Any, type_: Any = None):
         """Set one parameter; its ``SetParametersResult``. The type follows the Python

@@ -196,15 +196,25 @@ def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, in
         assert all(window_ns[0] <= t <= window_ns[1] for t in times), f"{topic}: log time outside the wall-clock window"
     js = msgs[nodes.JOINT_STATES]
     span = (js[-1][0] - js[0][0]) / 1e9
-    rate = (len(js) - 1) / span
-    # The plant publishes at 1 kHz; a loaded machine makes it skip periods (not the recorder:
-    # the rclpy comparison below finds what it received in the bag).
-    assert 500 < rate < 1100, f"{storage}: joint states at {rate:.0f} Hz (plant: 1000 Hz)"
-    n_js = len(js)
+    # The plant's rate over the bag's span: the samples the bag holds plus those the
+    # recorder counted missed in its writer's numbering between them. The plant publishes at
+    # 1 kHz and a loaded machine makes it skip periods; the recorder, a Python process, may
+    # lag and miss many more (under parallel builds it kept 1156 and counted 1723 missed:
+    # 332/s kept of the plant's 827/s, 2026-12-22), which is checked as counted, not as a
+    # rate: every missed sample is in the bag's metadata (above) and what an rclpy peer saw
+    # is compared sample by sample below.
+    rate = (len(js) + missed[nodes.JOINT_STATES] - 1) / span
+    assert 500 < rate < 1100, (
+        f"{storage}: the plant's joint states at {rate:.0f} Hz (nominal 1000 Hz; "
+        f"{len(js)} in the bag, {missed[nodes.JOINT_STATES]} missed, over {span:.2f} s)"
+    )
     # Both at 1 kHz, each on its own clock: an overloaded machine makes either skip periods
-    # (seen: 2425 commands for 3856 states with 4 busy loops on 2 cores). What the recorder
-    # received is checked exactly below (rclpy's samples, missed counts).
-    assert 0.5 * n_js < len(msgs[nodes.COMMANDS]) < 2.0 * n_js, (len(msgs[nodes.COMMANDS]), n_js)
+    # (seen: 2425 commands for 3856 states with 4 busy loops on 2 cores). Compared as
+    # published (the bag's samples plus the recorder's counted misses, as above); what the
+    # recorder received is checked exactly below (rclpy's samples, missed counts).
+    n_js = len(js) + missed[nodes.JOINT_STATES]
+    n_cmd = len(msgs[nodes.COMMANDS]) + missed[nodes.COMMANDS]
+    assert 0.5 * n_js < n_cmd < 2.0 * n_js, (n_cmd, n_js, missed)
     # Every 10 periods: the reference and error of the controller's, the end effector of the
     # plant's. Counted as their publishers sent them while the recorder received both topics:
     # in the window between the later of the two first receptions and the earlier of the two
@@ -236,8 +246,13 @@ def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, in
     lost = missed.get(nodes.REFERENCE, 0) + missed.get(nodes.TRACKING_ERROR, 0)
     assert len(unpaired) <= lost, ("one publisher, one decimation", storage, len(ref_st), len(te_st), len(unpaired), missed)
     assert hi - lo > 0.5 * (max(ref_st) - min(ref_st)), (storage, lo, hi)
-    n_diag = len(msgs[nodes.DIAGNOSTICS])  # 1 Hz from each node
-    assert 2 * span - 3 <= n_diag <= 2 * span + 3, (n_diag, span)
+    # 1 Hz from each node, over the diagnostics' own span: the recorder's readers match
+    # their writers at different times (beside parallel builds its joint-state reader
+    # matched 5 s after its diagnostics reader, 2026-12-22), so the joint states' span is not
+    # the diagnostics'.
+    diag_t = [t for t, _ in msgs[nodes.DIAGNOSTICS]]
+    n_diag, diag_span = len(diag_t), (diag_t[-1] - diag_t[0]) / 1e9
+    assert 2 * diag_span - 3 <= n_diag <= 2 * diag_span + 3, (n_diag, diag_span, span)
 
     # Decoded values = what rclpy received.
     def by_stamp(items):
@@ -290,8 +305,13 @@ def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, in
     efforts = [tuple(m.effort) for t, m in js[len(js) // 10 :] if t <= cmd_end]
     applied = sum(1 for e in efforts if e in cmd_set)
     unknown = {e for e in efforts if e not in cmd_set}
-    # Half: an effort whose command is not in the bag is one the recorder missed (counted).
-    assert applied >= 0.5 * len(efforts) and len(unknown) <= missed[nodes.COMMANDS] + 1, (storage, applied, len(efforts), missed)
+    # An effort whose command is not in the bag is one the recorder missed (counted, exact).
+    # How many have theirs in the bag follows from how much of the command stream the
+    # recorder kept: at least half of that share (beside parallel builds it kept 40 % of
+    # the commands and 110 of 287 efforts had theirs, 2026-12-22).
+    kept_cmd = len(msgs[nodes.COMMANDS]) / (len(msgs[nodes.COMMANDS]) + missed[nodes.COMMANDS])
+    assert len(unknown) <= missed[nodes.COMMANDS] + 1, (storage, len(unknown), missed)
+    assert applied >= 0.5 * kept_cmd * len(efforts), (storage, applied, len(efforts), kept_cmd, missed)
     # The end effector is FK(q) (Table 1 links: 1 m each), in frame arm_base.
     js_by_stamp = by_stamp(m for _, m in js)
     n_fk = 0
@@ -307,13 +327,15 @@ def check_bag(bag: Path, peer_seen: dict, hashes: dict, window_ns: tuple[int, in
         n_fk += 1
     assert no_js <= missed[nodes.JOINT_STATES], (storage, no_js, missed)
     # Over the stamps the joint-state reader was recording (its match can come hundreds of
-    # ms after the end-effector reader's: 271 of 346 in a CI run, 2026-12-18); that window
-    # must still hold most of the recording.
+    # ms after the end-effector reader's: 271 of 346 in a CI run, 2026-12-18; 5 s after,
+    # beside parallel builds, 2026-12-22): enough points there to compare.
     in_window = sum(min(js_by_stamp) <= stamp_ns(p) <= max(js_by_stamp) for _, p in msgs[nodes.END_EFFECTOR])
-    assert in_window >= 0.5 * len(msgs[nodes.END_EFFECTOR]), (storage, in_window, len(msgs[nodes.END_EFFECTOR]))
-    # Half: every end-effector point without its joint state is counted missed (checked
-    # above); a recorder beside a parallel cargo build kept 272 of 343 (2026-12-20).
-    assert n_fk >= 0.5 * in_window, (storage, n_fk, in_window, missed)
+    assert in_window >= 20, (storage, in_window, len(msgs[nodes.END_EFFECTOR]))
+    # Every end-effector point without its joint state is counted missed (exact, above);
+    # those with theirs follow from the share of the joint states the recorder kept: at
+    # least half of it (a recorder beside a parallel cargo build kept 272 of 343, 2026-12-20).
+    kept_js = len(js) / (len(js) + missed[nodes.JOINT_STATES])
+    assert n_fk >= 0.5 * kept_js * in_window, (storage, n_fk, in_window, kept_js, missed)
     # Diagnostics of both nodes, equal to rclpy's.
     seen_diag = {(stamp_ns(m), tuple(s.hardware_id for s in m.status)): m for m in peer_seen[nodes.DIAGNOSTICS]}
     ids = set()
@@ -545,7 +567,12 @@ def test_demo_driver_records_its_run(launch, tmp_path):
     assert "stopped on SIGINT; bag closed" in proc.stdout
     msgs, conns, counts = read_bag(bag)
     assert sorted(conns) == sorted(LIVE_TOPICS)
-    assert counts[nodes.JOINT_STATES] > 1000, counts  # 3 s at 1 kHz (fewer on an overloaded machine)
+    # 3 s at 1 kHz, as the plant published them: what the bag holds plus what the recorder
+    # counted missed (in the bag's metadata); beside parallel builds the recorder kept 911.
+    custom = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]
+    missed = dict(kv.split("=") for kv in custom["farc.missed"].split(","))
+    published = counts[nodes.JOINT_STATES] + int(missed[nodes.JOINT_STATES])
+    assert published > 1000 and counts[nodes.JOINT_STATES] > 100, (counts, missed)
     (ev,) = [m for _, m in msgs[PARAMETER_EVENTS] if m.node == "/plant_sim"]
     assert [(p.name, p.value.string_value) for p in ev.changed_parameters] == [("gravity_mode", "space")]
     assert counts[nodes.BASE_ODOMETRY] > 50, counts

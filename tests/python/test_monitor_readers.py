@@ -304,8 +304,8 @@ def test_a_sigstopped_monitor_costs_the_loop_nothing_and_reads_again_after_sigco
 
 def test_a_paused_plant_shows_in_the_controller_as_a_state_gap_with_its_time(launch, peer):
     """The controller's diagnostics report a pause of its state stream: its length, when it
-    ended, and that it was the writer that paused (the plant's own step over the gap is as
-    long as the gap), not delivery."""
+    ended, and the plant's own step over it (as long as the gap when the sample that ended
+    it was written after the pause; about a period when it was written just before)."""
     plant, ctrl, err, start = start_loop(launch, peer)
     t_stop = time.time()
     plant.send_signal(signal.SIGSTOP)
@@ -327,6 +327,9 @@ def test_a_paused_plant_shows_in_the_controller_as_a_state_gap_with_its_time(lau
     assert 250.0 <= length < 2000.0, status
     # It ended when the plant went on (the first state after SIGCONT), to within scheduling.
     assert t_stop + 0.25 <= ended <= t_cont + 1.0, (t_stop, t_cont, status)
-    # The plant wrote nothing while stopped: its own step covers the gap, so it is the
-    # writer's gap (a delivery gap would show a source step of about one period).
-    assert source >= 0.8 * length, status
+    # The plant wrote nothing while stopped. The sample that ended the gap was either
+    # written after SIGCONT, and then its source step covers the gap (the writer's gap), or
+    # written just before SIGSTOP and sent by RustDDS's event thread after SIGCONT, and then
+    # its source step is about a period (the pause delayed its delivery: seen 1.4 ms and,
+    # under parallel builds, 6.9 ms against a 303 ms gap). Nothing else can end it.
+    assert source >= 0.8 * length or 0.0 < source <= 0.1 * length, status

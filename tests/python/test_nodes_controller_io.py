@@ -300,6 +300,9 @@ def test_bad_joint_states_are_dropped_counted_and_never_reach_the_torque(launch,
     drv.wait_commands(lambda m: any(abs(v) > 1e-3 for v in m.data), 5, "torques from the valid states")
     t0 = time.monotonic()
     peer.spin_for(0.5)
+    # At least 0.5 s and 60 NaN states built: under parallel builds this 500 Hz driver
+    # built only 98 states in 0.5 s (2026-12-22), too few for the checks below.
+    peer.spin_until(lambda: (built.get("mixed", 0) - mixed0) // 2 > 60, 10.0, "60 NaN states built")
     t1 = drv.stop()
     after = _counters(peer.wait_diagnostic(FQN, lambda d: True, 5, since=time.monotonic() + 0.15))
     mixed = drv.commands.between(t0, t1)
