@@ -56,17 +56,17 @@ step "[fast] cargo doc (warnings are errors: broken intra-doc links among them)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --all-features
 
 step "[fast] the pure crates have no middleware, and the controller does not know the plant"
-for crate in plant_sim farc_controller; do
+for crate in plant_sim farc_controller ros_conventions; do
     deps=$(cargo tree -p "$crate" -e normal --prefix none --no-default-features)
-    if grep -Eq '^(ros2-client|rustdds|tokio|mio) ' <<<"$deps"; then
+    if grep -Eq '^(ros2-client|rustdds|tokio|futures|mio) ' <<<"$deps"; then
         echo "FAIL: $crate depends on middleware:" >&2
-        grep -E '^(ros2-client|rustdds|tokio|mio) ' <<<"$deps" >&2
+        grep -E '^(ros2-client|rustdds|tokio|futures|mio) ' <<<"$deps" >&2
         exit 1
     fi
 done
 # Their tests, too, build without any of the tools' or the nodes' heavy dependencies.
 heavy='^(rusqlite|libsqlite3-sys|plotters|image|clap|ros2-client|rustdds|tokio|mio|closed_loop) '
-deps=$(cargo tree -p plant_sim -p farc_controller -e normal,dev --prefix none --no-default-features)
+deps=$(cargo tree -p plant_sim -p farc_controller -p ros_conventions -e normal,dev --prefix none --no-default-features)
 if grep -Eq "$heavy" <<<"$deps"; then
     echo "FAIL: the pure crates' tests depend on:" >&2
     grep -E "$heavy" <<<"$deps" | sort -u >&2
@@ -77,8 +77,8 @@ if cargo tree -p farc_controller -e normal --prefix none | grep -q '^plant_sim v
     exit 1
 fi
 
-step "[fast] the pure crates' tests (plant_sim, farc_controller without their nodes)"
-cargo test -p plant_sim -p farc_controller --no-default-features
+step "[fast] the pure crates' tests (plant_sim, farc_controller without their nodes, ros_conventions)"
+cargo test -p plant_sim -p farc_controller -p ros_conventions --no-default-features
 
 [[ "$tiers" == fast ]] && exit 0
 

@@ -4,7 +4,7 @@
 use msgs::topics::{Qos, Reliability, Topic};
 use ros2_client::{Name, Node, Publisher, QosProfile, Subscription, qos};
 
-use crate::writes::{WriteFailure, WriteFailures};
+use ros_conventions::writes::{WriteFailure, WriteFailures};
 
 /// Why `Publisher::publish` failed, as counted in diagnostics.
 pub fn failure_reason<D>(e: &ros2_client::WriteError<D>) -> WriteFailure {
@@ -116,7 +116,7 @@ pub struct CountedPublisher<M: serde::Serialize> {
     publisher: Publisher<M>,
     topic: String,
     failures: WriteFailures,
-    log: crate::joints::Throttle,
+    log: ros_conventions::joints::Throttle,
 }
 
 impl<M: serde::Serialize> CountedPublisher<M> {
@@ -126,7 +126,7 @@ impl<M: serde::Serialize> CountedPublisher<M> {
             publisher,
             topic: topic.to_string(),
             failures: WriteFailures::default(),
-            log: crate::joints::Throttle::new(std::time::Duration::from_secs(1)),
+            log: ros_conventions::joints::Throttle::new(std::time::Duration::from_secs(1)),
         }
     }
 

@@ -26,13 +26,13 @@ use farc_controller::prediction::PredictionMonitor;
 use farc_controller::{AdaptiveNorms, FarcLaw, PdController, RefSample};
 use futures::StreamExt;
 use msgs::{Clock, DiagnosticArray, DiagnosticStatus, Header, JointState, KeyValue, Time};
-use ros_node::joints::{JointStateMapper, MappedState, RejectionKind, Throttle};
+use ros_conventions::joints::{JointStateMapper, MappedState, RejectionKind, Throttle};
+use ros_conventions::sched::{StallCause, StallTotals};
+use ros_conventions::stream::{StreamMonitor, StreamTotals};
+use ros_conventions::timing::{LoopHistograms, LoopStats, LoopTimer, Summary, Tick};
+use ros_conventions::writes::WriteFailures;
 use ros_node::params::{Changes, ParameterStore};
-use ros_node::sched::{StallCause, StallTotals};
-use ros_node::stream::{StreamMonitor, StreamTotals};
-use ros_node::timing::{LoopHistograms, LoopStats, LoopTimer, Summary, Tick};
 use ros_node::topic::CountedPublisher;
-use ros_node::writes::WriteFailures;
 use ros2_client::{Gid, Subscription};
 use tokio::sync::mpsc::UnboundedReceiver;
 use triple_buffer::{Input, Output, triple_buffer};
@@ -529,12 +529,12 @@ fn diagnostics_thread(
             + own.total();
         values.push(KeyValue::new("publish_failures", total.to_string()));
         values.extend(
-            ros_node::writes::key_values(writes)
+            ros_conventions::writes::key_values(writes)
                 .into_iter()
                 .map(|(k, v)| KeyValue::new(k, v)),
         );
         // The process's memory, measured here and not in the loop (mallinfo2 takes locks).
-        values.extend(ros_node::memory::MemoryUse::now().keys());
+        values.extend(ros_conventions::memory::MemoryUse::now().keys());
         publisher.publish(msg);
     }
 }
@@ -686,7 +686,7 @@ pub fn diagnostics_message(
     status.values.extend(adaptive_keys(snap));
     let stream = c.state_stream.lock().map(|t| *t).unwrap_or_default();
     status.values.extend(
-        ros_node::stream::totals_key_values(
+        ros_conventions::stream::totals_key_values(
             "state",
             &stream,
             c.state_gap_threshold_ns.load(Ordering::Relaxed),
@@ -739,7 +739,7 @@ fn adaptive_keys(snap: &DiagSnapshot) -> Vec<KeyValue> {
     ]
 }
 
-/// `run_stall*` keys: the overruns since start decomposed by [`ros_node::sched`]:
+/// `run_stall*` keys: the overruns since start decomposed by [`ros_conventions::sched`]:
 /// `run_stalls` (intervals that caused an overrun), `run_stall_max_late_us`, and per cause
 /// (`on_cpu`, `runqueue`, `blocked`, `unscheduled`) the number of stalls it dominated
 /// (`run_stalls_<cause>`) and its time summed over all stalls (`run_stall_<cause>_ms`).

@@ -18,9 +18,9 @@ use msgs::{
 };
 use plant_sim::stepper::{Divergence, OnDivergence, Stepper, StepperParams};
 use plant_sim::{Mode, Plant};
-use ros_node::joints::{RejectionKind, Throttle, check_command};
+use ros_conventions::joints::{RejectionKind, Throttle, check_command};
+use ros_conventions::stream::{StreamMonitor, StreamTotals};
 use ros_node::params::{Changes, ParameterStore};
-use ros_node::stream::{StreamMonitor, StreamTotals};
 use ros_node::topic::CountedPublisher;
 use ros2_client::{Gid, Subscription};
 use tokio::sync::mpsc::UnboundedReceiver;
@@ -65,7 +65,7 @@ impl Io {
         let total: u64 = pubs.iter().map(|(_, f)| f.total()).sum();
         let mut keys = vec![KeyValue::new("publish_failures", total.to_string())];
         keys.extend(
-            ros_node::writes::key_values(pubs.iter().map(|(t, f)| (*t, f)))
+            ros_conventions::writes::key_values(pubs.iter().map(|(t, f)| (*t, f)))
                 .into_iter()
                 .map(|(k, v)| KeyValue::new(k, v)),
         );
@@ -372,7 +372,7 @@ impl Sim {
         status.values.extend(self.io.failure_keys());
         let stream = c.command_stream.lock().map(|t| *t).unwrap_or_default();
         status.values.extend(
-            ros_node::stream::totals_key_values(
+            ros_conventions::stream::totals_key_values(
                 "command",
                 &stream,
                 self.command_gap_threshold_ns(),
@@ -382,7 +382,7 @@ impl Sim {
         );
         status
             .values
-            .extend(ros_node::memory::MemoryUse::now().keys());
+            .extend(ros_conventions::memory::MemoryUse::now().keys());
         let msg = DiagnosticArray {
             header: Header::new(self.stamp(), ""),
             status: vec![status],

@@ -3,8 +3,8 @@
 //! chosen size, and the process's heap in use.
 
 use msgs::{DiagnosticArray, DiagnosticStatus, Header, KeyValue, Time};
+use ros_conventions::memory::MemoryUse;
 use ros_node::discovery::{DiscoveryConfig, DiscoveryRange, build_context};
-use ros_node::memory::MemoryUse;
 use ros2_client::{Context, NodeName, NodeOptions};
 
 /// A participant on `domain`, discovery on 127.0.0.1 only.

@@ -7,7 +7,7 @@
 //!   cumulative histograms (`run_*` keys of its `/diagnostics`, since its start), overruns,
 //!   CPU use of each node over the run (utime + stime from `/proc`) and resident memory
 //!   (`VmRSS`) sampled every `--rss-every` seconds.
-//!   Overruns are decomposed by the controller (`run_stall*` keys, `ros_node::sched`: on
+//!   Overruns are decomposed by the controller (`run_stall*` keys, `ros_conventions::sched`: on
 //!   CPU, run queue, blocked, unscheduled), and the host's steal time over the run is read
 //!   from `/proc/stat`.
 //! - `bare`: the same loop timer in a thread of the bench, no DDS and no work: what the
@@ -183,7 +183,7 @@ fn print_loop_stats(d: &HashMap<String, String>) {
         g("run_wake_latency_max_us"),
     );
     println!(
-        "  stalls (intervals that caused overruns, ros_node::sched): {}, latest end {} us past a deadline; by largest part: on CPU {}, run queue {}, blocked {}, unscheduled {}; time summed over them: on CPU {} ms, run queue {} ms, blocked {} ms, unscheduled {} ms",
+        "  stalls (intervals that caused overruns, ros_conventions::sched): {}, latest end {} us past a deadline; by largest part: on CPU {}, run queue {}, blocked {}, unscheduled {}; time summed over them: on CPU {} ms, run queue {} ms, blocked {} ms, unscheduled {} ms",
         g("run_stalls"),
         g("run_stall_max_late_us"),
         g("run_stalls_on_cpu"),
@@ -197,13 +197,13 @@ fn print_loop_stats(d: &HashMap<String, String>) {
     );
 }
 
-/// `bare`: the controller's loop timer (`ros_node::timing::LoopTimer`, the default 50 µs
+/// `bare`: the controller's loop timer (`ros_conventions::timing::LoopTimer`, the default 50 µs
 /// spin margin, stall attribution on) in a thread of this process, with no DDS and no work:
 /// what the machine alone does to a 1 kHz loop, for comparison with `closed`. The
 /// controller's real-time environment variables apply to the bare loop too.
 fn phase_bare(opts: &Opts) {
-    use ros_node::sched::{StallCause, ThreadSched};
-    use ros_node::timing::LoopTimer;
+    use ros_conventions::sched::{StallCause, ThreadSched};
+    use ros_conventions::timing::LoopTimer;
     let period = Duration::from_secs_f64(1.0 / opts.rate);
     let seconds = opts.seconds;
     let s0 = steal_seconds();

@@ -5,7 +5,7 @@
 //! (`WouldBlock`: the reliable send window was full — since our patch 10 a KEEP_LAST
 //! writer never returns it, see `vendor/README.md`; `Serialization`; `Poisoned`: its event
 //! loop is gone; `Io`; `Internal`; and ros2-client's own `Middleware`).
-//! [`crate::topic::failure_reason`] maps the error to a
+//! `ros_node::topic::failure_reason` (the DDS shell) maps the error to a
 //! [`WriteFailure`]; a [`WriteFailures`] per publisher counts them. Pure, no allocation.
 
 /// Why a write failed (RustDDS `WriteError`'s variants).
