@@ -132,7 +132,7 @@ pub const PARAMETER_EVENTS_QOS: Qos = Qos {
 
 /// Absolute name of the parameter events topic.
 /// `/parameter_events` (`rcl_interfaces/msg/ParameterEvent`): every accepted parameter
-/// change of our nodes (written by `ros_node::params`).
+/// change of our nodes (written by `ros_node::params`, the parameter services).
 pub const PARAMETER_EVENTS: &str = "/parameter_events";
 
 /// Our writer of `/clock`.

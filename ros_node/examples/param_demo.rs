@@ -1,4 +1,4 @@
-//! A node serving declared parameters with [`ros_node::params`], for trying `ros2 param` /
+//! A node serving declared parameters (`ros_conventions::params`) with [`ros_node::params`], for trying `ros2 param` /
 //! rclpy against it (`tests/python/test_param_server.py` drives it).
 //!
 //! ```sh
@@ -27,8 +27,9 @@ use std::io::Write;
 use std::process::ExitCode;
 use std::time::Duration;
 
-use ros_node::params::{DisplayValue, ParamDecl, ParameterServer, Validator};
-use ros2_client::{Context, ContextOptions, NodeName, NodeOptions, ParameterValue};
+use ros_conventions::params::{DisplayValue, ParamDecl, Validator, Value as ParameterValue};
+use ros_node::params::ParameterServer;
+use ros2_client::{Context, ContextOptions, NodeName, NodeOptions};
 
 const GRAVITY_MODES: [&str; 2] = ["ground", "space"];
 

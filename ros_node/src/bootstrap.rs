@@ -7,14 +7,13 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use ros2_client::{Context, Node, NodeName, NodeOptions, ParameterValue};
+use ros_conventions::args::{ArgsError, RosArgs};
+use ros_conventions::params::{Changes, ParamDecl, ParameterStore, Validator};
+use ros2_client::{Context, Node, NodeName, NodeOptions};
 use tokio::sync::mpsc::UnboundedReceiver;
 
-use crate::args::{ArgsError, RosArgs};
 use crate::discovery::{ContextError, DiscoveryConfig, DiscoveryError, build_context};
-use crate::params::{
-    Changes, Error as ParamsError, ParamDecl, ParameterServer, ParameterStore, Validator,
-};
+use crate::params::{Error as ParamsError, ParameterServer};
 
 /// Why a node could not start.
 #[derive(Debug, thiserror::Error)]
@@ -140,11 +139,14 @@ pub fn start(
     let ros = RosArgs::parse(&argv, default_name, "/")?;
     let own = |flag: &str| ros.node_args.iter().skip(1).any(|a| a == flag);
     if own("--parameters-markdown") {
-        print!("{}", crate::params::markdown_table(&decls));
+        print!("{}", ros_conventions::params::markdown_table(&decls));
         return Ok(Start::Done);
     }
     if own("--parameters-yaml") {
-        print!("{}", crate::params::params_yaml(default_name, &decls));
+        print!(
+            "{}",
+            ros_conventions::params::params_yaml(default_name, &decls)
+        );
         return Ok(Start::Done);
     }
     if own("--help") || own("-h") {
@@ -173,11 +175,7 @@ pub fn start(
                 .start_parameter_services(false),
         )
         .map_err(StartError::Node)?;
-    let overrides: Vec<(String, ParameterValue)> = ros
-        .params
-        .iter()
-        .map(|(k, v)| (k.clone(), v.clone().into()))
-        .collect();
+    let overrides = ros.params.clone();
     let (server, changes) = ParameterServer::new(&mut node, decls, overrides, validator)?;
     Ok(Start::Run(Box::new(Started {
         ros,

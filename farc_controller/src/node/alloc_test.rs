@@ -19,10 +19,10 @@ use std::time::{Duration, Instant};
 
 use alloc_counter::{CountingAlloc, allocations_in};
 use msgs::topics::{self, Topic};
+use ros_conventions::params::Value as V;
+use ros_conventions::params::{ParameterStore, accept_all};
 use ros_conventions::timing::{LoopTimer, Tick};
 use ros_node::discovery::{DiscoveryConfig, DiscoveryRange, build_context};
-use ros_node::params::{ParameterStore, accept_all};
-use ros2_client::ParameterValue as V;
 use triple_buffer::triple_buffer;
 
 use crate::config::{Config, declarations, names};

@@ -9,8 +9,8 @@ use farc_controller::pd::GravityLink;
 use farc_controller::trajectory::{Circle, Elbow, JointHold};
 use farc_controller::{FarcParams, FuzzyConfig, PdParams, Robustness, TrajectoryConfig};
 use farc_controller::{defaults, law};
-use ros_node::params::{ParamDecl, ParameterStore, Validator};
-use ros2_client::ParameterValue as V;
+use ros_conventions::params::Value as V;
+use ros_conventions::params::{ParamDecl, ParameterStore, Validator};
 
 /// Which law drives the arm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -112,7 +112,7 @@ pub struct Config {
 /// The largest value of the unbounded ranges.
 const BIG: f64 = 1e9;
 
-ros_node::declare_parameters! {
+ros_conventions::declare_parameters! {
     /// The controller node's parameters as declared (names, types, defaults, ranges,
     /// descriptions: the only place they are spelled), read as typed values; [`Config`] is
     /// built and validated from them. Defaults: the learning variant on the Table 2 circle;
@@ -533,7 +533,7 @@ mod tests {
     fn s(v: &str) -> V {
         V::String(v.to_string())
     }
-    use ros_node::params::accept_all;
+    use ros_conventions::params::accept_all;
 
     fn store(overrides: Vec<(String, V)>) -> ParameterStore {
         ParameterStore::new(declarations(), overrides, &accept_all()).unwrap()
@@ -701,15 +701,19 @@ mod tests {
             "/../launch_scripts/params/farc_controller.yaml"
         );
         let decls = declarations();
-        ros_node::params::check_params_file("farc_controller", &decls, std::path::Path::new(path))
-            .unwrap();
+        ros_conventions::params::check_params_file(
+            "farc_controller",
+            &decls,
+            std::path::Path::new(path),
+        )
+        .unwrap();
     }
 
     #[test]
     fn readme_shows_the_current_parameter_table() {
         let readme = include_str!("../../../README.md");
         assert!(
-            readme.contains(&ros_node::params::markdown_table(&declarations())),
+            readme.contains(&ros_conventions::params::markdown_table(&declarations())),
             "README's parameter table is stale: paste the output of --parameters-markdown"
         );
     }

@@ -1,8 +1,8 @@
 //! The plant node's parameters: one declaration table and the typed configuration.
 
 use plant_sim::{ArmParams, Mode, PAPER_CIRCLE_START_Q, PAPER_CIRCLE_START_QD, defaults};
-use ros_node::params::{ParamDecl, ParameterStore, Validator};
-use ros2_client::ParameterValue as V;
+use ros_conventions::params::Value as V;
+use ros_conventions::params::{ParamDecl, ParameterStore, Validator};
 use std::sync::{Arc, Mutex};
 
 /// The typed configuration.
@@ -25,7 +25,7 @@ pub struct Config {
     pub max_joint_velocity: f64,
 }
 
-ros_node::declare_parameters! {
+ros_conventions::declare_parameters! {
     /// The plant node's parameters as declared (names, types, defaults, ranges,
     /// descriptions: the only place they are spelled), read as typed values; [`Config`]
     /// is built and validated from them.
@@ -236,7 +236,7 @@ pub fn validator(arm_file: Arc<ArmFile>) -> Validator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ros_node::params::accept_all;
+    use ros_conventions::params::accept_all;
 
     #[test]
     fn defaults_and_rejections() {
@@ -310,7 +310,7 @@ mod tests {
             "/../launch_scripts/params/plant_sim.yaml"
         );
         let decls = declarations();
-        ros_node::params::check_params_file("plant_sim", &decls, std::path::Path::new(path))
+        ros_conventions::params::check_params_file("plant_sim", &decls, std::path::Path::new(path))
             .unwrap();
     }
 
@@ -318,7 +318,7 @@ mod tests {
     fn readme_shows_the_current_parameter_table() {
         let readme = include_str!("../../../README.md");
         assert!(
-            readme.contains(&ros_node::params::markdown_table(&declarations())),
+            readme.contains(&ros_conventions::params::markdown_table(&declarations())),
             "README's parameter table is stale: paste the output of --parameters-markdown"
         );
     }

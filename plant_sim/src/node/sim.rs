@@ -19,8 +19,8 @@ use msgs::{
 use plant_sim::stepper::{Divergence, OnDivergence, Stepper, StepperParams};
 use plant_sim::{Mode, Plant};
 use ros_conventions::joints::{RejectionKind, Throttle, check_command};
+use ros_conventions::params::{Changes, ParameterStore};
 use ros_conventions::stream::{StreamMonitor, StreamTotals};
-use ros_node::params::{Changes, ParameterStore};
 use ros_node::topic::CountedPublisher;
 use ros2_client::{Gid, Subscription};
 use tokio::sync::mpsc::UnboundedReceiver;

@@ -1,4 +1,4 @@
-//! Tests of `ros_node::args`: the rcl command-line conventions (`--ros-args`, `-p`,
+//! Tests of `ros_conventions::args`: the rcl command-line conventions (`--ros-args`, `-p`,
 //! `--params-file`, `-r`), rcl's value typing, parameter-file node keys and wildcards, the
 //! precedence rules, name resolution and remapping, and every error path.
 //!
@@ -7,8 +7,8 @@
 
 use std::path::PathBuf;
 
-use ros_node::args::{ArgsError, NotSetError, ParamValue, RosArgs};
-use ros2_client::ParameterValue;
+use ros_conventions::args::{ArgsError, RosArgs};
+use ros_conventions::params::Value;
 
 /// `node_bin ARGS...` for a node whose code names it `talker` in the root namespace.
 fn parse(args: &[&str]) -> Result<RosArgs, ArgsError> {
@@ -28,7 +28,7 @@ fn ok(args: &[&str]) -> RosArgs {
 }
 
 /// The value `-p x:=<text>` gives.
-fn value_of(text: &str) -> ParamValue {
+fn value_of(text: &str) -> Value {
     let rule = format!("x:={text}");
     ok(&["--ros-args", "-p", &rule])
         .param("x")
@@ -70,7 +70,7 @@ fn node_args_outside_sections_are_untouched_and_in_order() {
         a.node_args,
         ["node_bin", "--foo", "bar", "--baz", "--", "x:=y"]
     );
-    assert_eq!(a.param("a"), Some(&ParamValue::Integer(1)));
+    assert_eq!(a.param("a"), Some(&Value::Integer(1)));
 }
 
 #[test]
@@ -97,9 +97,9 @@ fn several_sections_and_a_section_running_to_the_end() {
         "c:=3",
     ]);
     assert_eq!(a.node_args, ["node_bin", "mid"]);
-    assert_eq!(a.param("a"), Some(&ParamValue::Integer(1)));
-    assert_eq!(a.param("b"), Some(&ParamValue::Integer(2)));
-    assert_eq!(a.param("c"), Some(&ParamValue::Integer(3)));
+    assert_eq!(a.param("a"), Some(&Value::Integer(1)));
+    assert_eq!(a.param("b"), Some(&Value::Integer(2)));
+    assert_eq!(a.param("c"), Some(&Value::Integer(3)));
 }
 
 #[test]
@@ -152,7 +152,7 @@ fn ignored_ros_args_are_accepted_and_recorded() {
             "--disable-external-lib-logs",
         ]
     );
-    assert_eq!(a.param("a"), Some(&ParamValue::Integer(1)));
+    assert_eq!(a.param("a"), Some(&Value::Integer(1)));
     assert_eq!(a.node_args, ["node_bin"]);
 }
 
@@ -160,79 +160,70 @@ fn ignored_ros_args_are_accepted_and_recorded() {
 
 #[test]
 fn scalars_are_typed_as_rcl_types_them() {
-    assert_eq!(value_of("true"), ParamValue::Bool(true));
-    assert_eq!(value_of("False"), ParamValue::Bool(false));
-    assert_eq!(value_of("yes"), ParamValue::Bool(true));
-    assert_eq!(value_of("off"), ParamValue::Bool(false));
-    assert_eq!(value_of("y"), ParamValue::Bool(true));
-    assert_eq!(value_of("3"), ParamValue::Integer(3));
-    assert_eq!(value_of("-7"), ParamValue::Integer(-7));
-    assert_eq!(value_of("+4"), ParamValue::Integer(4));
-    assert_eq!(value_of("3.0"), ParamValue::Double(3.0));
-    assert_eq!(value_of("2.5"), ParamValue::Double(2.5));
-    assert_eq!(value_of("1e-3"), ParamValue::Double(1e-3));
-    assert_eq!(value_of(".5"), ParamValue::Double(0.5));
-    assert_eq!(value_of("'text'"), ParamValue::String("text".into()));
-    assert_eq!(value_of("\"true\""), ParamValue::String("true".into()));
-    assert_eq!(value_of("'3'"), ParamValue::String("3".into()));
-    assert_eq!(value_of("!!str 3"), ParamValue::String("3".into()));
-    assert_eq!(value_of("hello"), ParamValue::String("hello".into()));
-    assert_eq!(value_of("''"), ParamValue::String(String::new()));
-    assert_eq!(value_of("~"), ParamValue::String("~".into()));
-    assert_eq!(value_of("null"), ParamValue::String("null".into()));
+    assert_eq!(value_of("true"), Value::Boolean(true));
+    assert_eq!(value_of("False"), Value::Boolean(false));
+    assert_eq!(value_of("yes"), Value::Boolean(true));
+    assert_eq!(value_of("off"), Value::Boolean(false));
+    assert_eq!(value_of("y"), Value::Boolean(true));
+    assert_eq!(value_of("3"), Value::Integer(3));
+    assert_eq!(value_of("-7"), Value::Integer(-7));
+    assert_eq!(value_of("+4"), Value::Integer(4));
+    assert_eq!(value_of("3.0"), Value::Double(3.0));
+    assert_eq!(value_of("2.5"), Value::Double(2.5));
+    assert_eq!(value_of("1e-3"), Value::Double(1e-3));
+    assert_eq!(value_of(".5"), Value::Double(0.5));
+    assert_eq!(value_of("'text'"), Value::String("text".into()));
+    assert_eq!(value_of("\"true\""), Value::String("true".into()));
+    assert_eq!(value_of("'3'"), Value::String("3".into()));
+    assert_eq!(value_of("!!str 3"), Value::String("3".into()));
+    assert_eq!(value_of("hello"), Value::String("hello".into()));
+    assert_eq!(value_of("''"), Value::String(String::new()));
+    assert_eq!(value_of("~"), Value::String("~".into()));
+    assert_eq!(value_of("null"), Value::String("null".into()));
 }
 
 #[test]
 fn integers_follow_strtoll_base_0_and_its_range() {
-    assert_eq!(value_of("0x1F"), ParamValue::Integer(31));
-    assert_eq!(value_of("017"), ParamValue::Integer(15));
-    assert_eq!(value_of("0"), ParamValue::Integer(0));
-    assert_eq!(
-        value_of("-9223372036854775808"),
-        ParamValue::Integer(i64::MIN)
-    );
+    assert_eq!(value_of("0x1F"), Value::Integer(31));
+    assert_eq!(value_of("017"), Value::Integer(15));
+    assert_eq!(value_of("0"), Value::Integer(0));
+    assert_eq!(value_of("-9223372036854775808"), Value::Integer(i64::MIN));
     // Not octal, so strtoll stops at `8`; strtod then reads it whole.
-    assert_eq!(value_of("08"), ParamValue::Double(8.0));
+    assert_eq!(value_of("08"), Value::Double(8.0));
     // Out of i64 range: strtoll's ERANGE, then strtod.
-    assert_eq!(value_of("99999999999999999999"), ParamValue::Double(1e20));
-    assert_eq!(value_of("1_000"), ParamValue::String("1_000".into()));
+    assert_eq!(value_of("99999999999999999999"), Value::Double(1e20));
+    assert_eq!(value_of("1_000"), Value::String("1_000".into()));
 }
 
 #[test]
 fn special_doubles() {
-    assert_eq!(value_of(".inf"), ParamValue::Double(f64::INFINITY));
-    assert_eq!(value_of("-.inf"), ParamValue::Double(f64::NEG_INFINITY));
-    assert_eq!(value_of("inf"), ParamValue::Double(f64::INFINITY));
+    assert_eq!(value_of(".inf"), Value::Double(f64::INFINITY));
+    assert_eq!(value_of("-.inf"), Value::Double(f64::NEG_INFINITY));
+    assert_eq!(value_of("inf"), Value::Double(f64::INFINITY));
     match value_of(".nan") {
-        ParamValue::Double(d) => assert!(d.is_nan()),
+        Value::Double(d) => assert!(d.is_nan()),
         other => panic!("{other:?}"),
     }
     // strtod's range errors leave a string, as in rcl.
-    assert_eq!(value_of("1e999"), ParamValue::String("1e999".into()));
-    assert_eq!(value_of("1e-999"), ParamValue::String("1e-999".into()));
+    assert_eq!(value_of("1e999"), Value::String("1e999".into()));
+    assert_eq!(value_of("1e-999"), Value::String("1e-999".into()));
 }
 
 #[test]
 fn arrays_of_each_type() {
-    assert_eq!(
-        value_of("[1.0, 2.0]"),
-        ParamValue::DoubleArray(vec![1.0, 2.0])
-    );
-    assert_eq!(
-        value_of("[1, 2, 3]"),
-        ParamValue::IntegerArray(vec![1, 2, 3])
-    );
+    assert_eq!(value_of("[1.0, 2.0]"), Value::DoubleArray(vec![1.0, 2.0]));
+    assert_eq!(value_of("[1, 2, 3]"), Value::IntegerArray(vec![1, 2, 3]));
     assert_eq!(
         value_of("[a, b]"),
-        ParamValue::StringArray(vec!["a".into(), "b".into()])
+        Value::StringArray(vec!["a".into(), "b".into()])
     );
     assert_eq!(
         value_of("['1', '2']"),
-        ParamValue::StringArray(vec!["1".into(), "2".into()])
+        Value::StringArray(vec!["1".into(), "2".into()])
     );
     assert_eq!(
         value_of("[true, no]"),
-        ParamValue::BoolArray(vec![true, false])
+        Value::BooleanArray(vec![true, false])
     );
 }
 
@@ -270,8 +261,8 @@ fn param_long_form_nested_names_and_last_wins() {
         "-p",
         "gain:=2",
     ]);
-    assert_eq!(a.param("fuzzy.width"), Some(&ParamValue::Double(2.0)));
-    assert_eq!(a.param("gain"), Some(&ParamValue::Integer(2)));
+    assert_eq!(a.param("fuzzy.width"), Some(&Value::Double(2.0)));
+    assert_eq!(a.param("gain"), Some(&Value::Integer(2)));
     assert_eq!(a.effective_params().len(), 2);
     assert_eq!(a.param("missing"), None);
 }
@@ -279,7 +270,7 @@ fn param_long_form_nested_names_and_last_wins() {
 #[test]
 fn value_may_contain_colon_equals() {
     let a = ok(&["--ros-args", "-p", "url:='a:=b'"]);
-    assert_eq!(a.param("url"), Some(&ParamValue::String("a:=b".into())));
+    assert_eq!(a.param("url"), Some(&Value::String("a:=b".into())));
 }
 
 // ----- node-targeted parameters ------------------------------------------------------------------
@@ -287,7 +278,7 @@ fn value_may_contain_colon_equals() {
 #[test]
 fn node_targeted_param_applies_only_to_that_node() {
     let a = ok(&["--ros-args", "-p", "talker:x:=1", "-p", "listener:y:=2"]);
-    assert_eq!(a.param("x"), Some(&ParamValue::Integer(1)));
+    assert_eq!(a.param("x"), Some(&Value::Integer(1)));
     assert_eq!(a.param("y"), None);
 }
 
@@ -310,7 +301,7 @@ fn node_targeted_param_uses_the_remapped_name() {
         "-p",
         "talker:y:=2",
     ]);
-    assert_eq!(a.param("x"), Some(&ParamValue::Integer(1)));
+    assert_eq!(a.param("x"), Some(&Value::Integer(1)));
     assert_eq!(a.param("y"), None);
 }
 
@@ -361,16 +352,16 @@ talker:
     )
     .unwrap();
     let p = a.effective_params();
-    assert_eq!(p.get("all"), Some(&ParamValue::Integer(1)));
-    assert_eq!(p.get("fq"), Some(&ParamValue::Integer(2)));
-    assert_eq!(p.get("fuzzy.width"), Some(&ParamValue::Double(2.0)));
+    assert_eq!(p.get("all"), Some(&Value::Integer(1)));
+    assert_eq!(p.get("fq"), Some(&Value::Integer(2)));
+    assert_eq!(p.get("fuzzy.width"), Some(&Value::Double(2.0)));
     assert_eq!(
         p.get("fuzzy.shape.kind"),
-        Some(&ParamValue::String("gauss".into()))
+        Some(&Value::String("gauss".into()))
     );
-    assert_eq!(p.get("any_ns"), Some(&ParamValue::Integer(3)));
-    assert_eq!(p.get("one_level"), Some(&ParamValue::Integer(4)));
-    assert_eq!(p.get("in_arm"), Some(&ParamValue::Integer(5)));
+    assert_eq!(p.get("any_ns"), Some(&Value::Integer(3)));
+    assert_eq!(p.get("one_level"), Some(&Value::Integer(4)));
+    assert_eq!(p.get("in_arm"), Some(&Value::Integer(5)));
     // A plain key is `/talker`: root namespace only.
     assert_eq!(p.get("plain"), None);
     assert_eq!(p.get("other"), None);
@@ -389,18 +380,18 @@ fn wildcards_against_root_and_deep_namespaces() {
     let root = parse_as(&["--ros-args", "--params-file", path_str(&f)], "talker", "").unwrap();
     assert_eq!(
         root.param("any"),
-        Some(&ParamValue::Integer(1)),
+        Some(&Value::Integer(1)),
         "`**` matches zero segments"
     );
-    assert_eq!(root.param("root_only"), Some(&ParamValue::Integer(2)));
-    assert_eq!(root.param("plain"), Some(&ParamValue::Integer(3)));
+    assert_eq!(root.param("root_only"), Some(&Value::Integer(2)));
+    assert_eq!(root.param("plain"), Some(&Value::Integer(3)));
     let deep = parse_as(
         &["--ros-args", "--params-file", path_str(&f)],
         "talker",
         "/a/b/c",
     )
     .unwrap();
-    assert_eq!(deep.param("any"), Some(&ParamValue::Integer(1)));
+    assert_eq!(deep.param("any"), Some(&Value::Integer(1)));
     assert_eq!(deep.param("root_only"), None);
     assert_eq!(deep.param("plain"), None);
 }
@@ -417,7 +408,7 @@ fn nested_node_keys_form_the_node_name() {
         "/arm",
     )
     .unwrap();
-    assert_eq!(a.params, [("dt".to_string(), ParamValue::Double(0.001))]);
+    assert_eq!(a.params, [("dt".to_string(), Value::Double(0.001))]);
 }
 
 #[test]
@@ -428,17 +419,14 @@ fn file_value_types_and_block_sequences() {
     );
     let a = ok(&["--ros-args", "--params-file", path_str(&f)]);
     let p = a.effective_params();
-    assert_eq!(p["b"], ParamValue::Bool(true));
-    assert_eq!(p["i"], ParamValue::Integer(3));
-    assert_eq!(p["d"], ParamValue::Double(3.0));
-    assert_eq!(p["s"], ParamValue::String("text".into()));
-    assert_eq!(p["da"], ParamValue::DoubleArray(vec![1.0, 2.0]));
-    assert_eq!(
-        p["sa"],
-        ParamValue::StringArray(vec!["a".into(), "b".into()])
-    );
-    assert_eq!(p["ia"], ParamValue::IntegerArray(vec![1, 2]));
-    assert_eq!(p["ba"], ParamValue::BoolArray(vec![false]));
+    assert_eq!(p["b"], Value::Boolean(true));
+    assert_eq!(p["i"], Value::Integer(3));
+    assert_eq!(p["d"], Value::Double(3.0));
+    assert_eq!(p["s"], Value::String("text".into()));
+    assert_eq!(p["da"], Value::DoubleArray(vec![1.0, 2.0]));
+    assert_eq!(p["sa"], Value::StringArray(vec!["a".into(), "b".into()]));
+    assert_eq!(p["ia"], Value::IntegerArray(vec![1, 2]));
+    assert_eq!(p["ba"], Value::BooleanArray(vec![false]));
 }
 
 #[test]
@@ -464,7 +452,7 @@ fn file_keys_match_the_final_name_after_node_and_ns_remaps() {
         "__ns:=/arm",
     ]);
     assert_eq!(a.fully_qualified_node_name(), "/arm/controller");
-    assert_eq!(a.param("new"), Some(&ParamValue::Integer(1)));
+    assert_eq!(a.param("new"), Some(&Value::Integer(1)));
     assert_eq!(a.param("old"), None);
 }
 
@@ -481,8 +469,8 @@ fn later_file_wins_within_the_same_key() {
         "--params-file",
         path_str(&f2),
     ]);
-    assert_eq!(a.param("x"), Some(&ParamValue::Integer(2)));
-    assert_eq!(a.param("y"), Some(&ParamValue::Integer(1)));
+    assert_eq!(a.param("x"), Some(&Value::Integer(2)));
+    assert_eq!(a.param("y"), Some(&Value::Integer(1)));
     let b = ok(&[
         "--ros-args",
         "--params-file",
@@ -490,17 +478,17 @@ fn later_file_wins_within_the_same_key() {
         "--params-file",
         path_str(&f1),
     ]);
-    assert_eq!(b.param("x"), Some(&ParamValue::Integer(1)));
+    assert_eq!(b.param("x"), Some(&Value::Integer(1)));
 }
 
 #[test]
 fn p_and_files_share_one_table_in_command_line_order() {
     let f = write_file("shared.yaml", "/**:\n  ros__parameters:\n    x: 1\n");
     let p_after = ok(&["--ros-args", "--params-file", path_str(&f), "-p", "x:=2"]);
-    assert_eq!(p_after.param("x"), Some(&ParamValue::Integer(2)));
+    assert_eq!(p_after.param("x"), Some(&Value::Integer(2)));
     // rcl: the file, parsed later into the same `/**` entry, replaces the earlier `-p`.
     let p_before = ok(&["--ros-args", "-p", "x:=2", "--params-file", path_str(&f)]);
-    assert_eq!(p_before.param("x"), Some(&ParamValue::Integer(1)));
+    assert_eq!(p_before.param("x"), Some(&Value::Integer(1)));
 }
 
 #[test]
@@ -511,12 +499,12 @@ fn entries_apply_in_creation_order_so_a_node_key_beats_a_later_global_p() {
     );
     let a = ok(&["--ros-args", "--params-file", path_str(&f), "-p", "x:=2"]);
     // `-p x:=2` updates the `/**` entry, created before `/talker`, which is applied last.
-    assert_eq!(a.param("x"), Some(&ParamValue::Integer(5)));
+    assert_eq!(a.param("x"), Some(&Value::Integer(5)));
     assert_eq!(
         a.params,
         [
-            ("x".to_string(), ParamValue::Integer(2)),
-            ("x".to_string(), ParamValue::Integer(5))
+            ("x".to_string(), Value::Integer(2)),
+            ("x".to_string(), Value::Integer(5))
         ]
     );
     // A node-targeted `-p` goes into the `talker` entry, created after both: it wins.
@@ -527,7 +515,7 @@ fn entries_apply_in_creation_order_so_a_node_key_beats_a_later_global_p() {
         "-p",
         "talker:x:=7",
     ]);
-    assert_eq!(b.param("x"), Some(&ParamValue::Integer(7)));
+    assert_eq!(b.param("x"), Some(&Value::Integer(7)));
 }
 
 // ----- node name, namespace, remapping --------------------------------------------------------
@@ -693,48 +681,6 @@ fn topic_and_service_schemes() {
 }
 
 // ----- conversions ---------------------------------------------------------------------------------
-
-#[test]
-fn param_value_converts_to_and_from_ros2_client() {
-    let cases = [
-        (ParamValue::Bool(true), ParameterValue::Boolean(true)),
-        (ParamValue::Integer(-3), ParameterValue::Integer(-3)),
-        (ParamValue::Double(2.5), ParameterValue::Double(2.5)),
-        (
-            ParamValue::String("s".into()),
-            ParameterValue::String("s".into()),
-        ),
-        (
-            ParamValue::BoolArray(vec![true]),
-            ParameterValue::BooleanArray(vec![true]),
-        ),
-        (
-            ParamValue::IntegerArray(vec![1, 2]),
-            ParameterValue::IntegerArray(vec![1, 2]),
-        ),
-        (
-            ParamValue::DoubleArray(vec![1.5]),
-            ParameterValue::DoubleArray(vec![1.5]),
-        ),
-        (
-            ParamValue::StringArray(vec!["a".into()]),
-            ParameterValue::StringArray(vec!["a".into()]),
-        ),
-        (
-            ParamValue::ByteArray(vec![7, 8]),
-            ParameterValue::ByteArray(vec![7, 8]),
-        ),
-    ];
-    for (ours, theirs) in cases {
-        let converted: ParameterValue = ours.clone().into();
-        assert_eq!(converted, theirs);
-        assert_eq!(ParamValue::try_from(theirs).unwrap(), ours);
-    }
-    assert_eq!(
-        ParamValue::try_from(ParameterValue::NotSet),
-        Err(NotSetError)
-    );
-}
 
 // ----- errors ---------------------------------------------------------------------------------------
 

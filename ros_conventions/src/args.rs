@@ -41,6 +41,9 @@
 //!
 //! # Parameter values (`-p` values and file values)
 //!
+//! Values are [`Value`]s, the one parameter value type of the parameter store
+//! ([`crate::params`]); parsing never produces [`Value::NotSet`].
+//!
 //! Typed as rcl's YAML parameter parser types them, which is YAML 1.1-like and not YAML
 //! 1.2's core schema:
 //!
@@ -58,7 +61,7 @@
 //! accepts it). Arrays must be homogeneous: like rcl, `[1.0, 0, 2.0]` is an error (write
 //! `0.0`), not a double array. Empty arrays are rejected (their type can't be inferred), as are
 //! empty unquoted values, nested sequences, and aliases. `~` and `null` are the strings `"~"`
-//! and `"null"`, as in rcl. Byte arrays have no YAML syntax; [`ParamValue::ByteArray`] exists
+//! and `"null"`, as in rcl. Byte arrays have no YAML syntax; [`Value::ByteArray`] exists
 //! for values set from code. Not reproduced: C's hexadecimal floats (`0x1p3` is a string here).
 //!
 //! # Parameter files
@@ -103,7 +106,8 @@
 //! # Example
 //!
 //! ```
-//! use ros_node::args::{ParamValue, RosArgs};
+//! use ros_conventions::args::RosArgs;
+//! use ros_conventions::params::Value;
 //!
 //! let argv: Vec<String> = [
 //!     "farc_controller", "--verbose", "--ros-args",
@@ -115,18 +119,18 @@
 //! let args = RosArgs::parse(&argv, "farc_controller", "/").unwrap();
 //! assert_eq!(args.node_args, ["farc_controller", "--verbose", "extra"]);
 //! assert_eq!(args.fully_qualified_node_name(), "/arm/farc_controller");
-//! assert_eq!(args.param("gain"), Some(&ParamValue::Double(2.5)));
+//! assert_eq!(args.param("gain"), Some(&Value::Double(2.5)));
 //! assert_eq!(args.remap_topic("cmd"), "/arm/torque_cmd");
 //! ```
 
 use std::collections::BTreeMap;
-use std::fmt;
 use std::path::{Path, PathBuf};
 
-use ros2_client::ParameterValue;
 use thiserror::Error;
 use yaml_rust2::parser::{Event, MarkedEventReceiver, Parser, Tag};
 use yaml_rust2::scanner::{Marker, TScalarStyle};
+
+use crate::params::Value;
 
 /// The flag that opens a section of ROS arguments.
 pub const ROS_ARGS_FLAG: &str = "--ros-args";
@@ -139,106 +143,20 @@ pub const PARAMS_KEY: &str = "ros__parameters";
 // Parameter values
 // ---------------------------------------------------------------------------------------------
 
-/// A typed parameter value, as ROS 2 defines them (`rcl_interfaces/msg/ParameterValue`),
-/// without the `NOT_SET` case.
-#[derive(Debug, Clone, PartialEq)]
-pub enum ParamValue {
-    /// `bool`.
-    Bool(bool),
-    /// `int64`.
-    Integer(i64),
-    /// `float64`.
-    Double(f64),
-    /// `string`.
-    String(String),
-    /// `bool[]`.
-    BoolArray(Vec<bool>),
-    /// `int64[]`.
-    IntegerArray(Vec<i64>),
-    /// `float64[]`.
-    DoubleArray(Vec<f64>),
-    /// `string[]`.
-    StringArray(Vec<String>),
-    /// `byte[]`. No parameter-file or `-p` syntax produces it; it exists for values set from
-    /// code and received over the parameter services.
-    ByteArray(Vec<u8>),
-}
-
-impl ParamValue {
-    /// The ROS 2 type name of this value (`"bool"`, `"integer"`, `"double"`, `"string"`,
-    /// `"bool array"`, ...), for messages.
-    pub fn type_name(&self) -> &'static str {
-        match self {
-            ParamValue::Bool(_) => "bool",
-            ParamValue::Integer(_) => "integer",
-            ParamValue::Double(_) => "double",
-            ParamValue::String(_) => "string",
-            ParamValue::BoolArray(_) => "bool array",
-            ParamValue::IntegerArray(_) => "integer array",
-            ParamValue::DoubleArray(_) => "double array",
-            ParamValue::StringArray(_) => "string array",
-            ParamValue::ByteArray(_) => "byte array",
-        }
-    }
-}
-
-impl fmt::Display for ParamValue {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        fn list<T: fmt::Debug>(f: &mut fmt::Formatter<'_>, v: &[T]) -> fmt::Result {
-            write!(f, "{v:?}")
-        }
-        match self {
-            ParamValue::Bool(v) => write!(f, "{v}"),
-            ParamValue::Integer(v) => write!(f, "{v}"),
-            ParamValue::Double(v) => write!(f, "{v:?}"),
-            ParamValue::String(v) => write!(f, "{v:?}"),
-            ParamValue::BoolArray(v) => list(f, v),
-            ParamValue::IntegerArray(v) => list(f, v),
-            ParamValue::DoubleArray(v) => list(f, v),
-            ParamValue::StringArray(v) => list(f, v),
-            ParamValue::ByteArray(v) => list(f, v),
-        }
-    }
-}
-
-impl From<ParamValue> for ParameterValue {
-    fn from(v: ParamValue) -> Self {
-        match v {
-            ParamValue::Bool(b) => ParameterValue::Boolean(b),
-            ParamValue::Integer(i) => ParameterValue::Integer(i),
-            ParamValue::Double(d) => ParameterValue::Double(d),
-            ParamValue::String(s) => ParameterValue::String(s),
-            ParamValue::BoolArray(a) => ParameterValue::BooleanArray(a),
-            ParamValue::IntegerArray(a) => ParameterValue::IntegerArray(a),
-            ParamValue::DoubleArray(a) => ParameterValue::DoubleArray(a),
-            ParamValue::StringArray(a) => ParameterValue::StringArray(a),
-            ParamValue::ByteArray(a) => ParameterValue::ByteArray(a),
-        }
-    }
-}
-
-/// The error of converting `ros2_client::ParameterValue::NotSet`, which has no
-/// [`ParamValue`] counterpart.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Error)]
-#[error("the parameter value is NOT_SET")]
-pub struct NotSetError;
-
-impl TryFrom<ParameterValue> for ParamValue {
-    type Error = NotSetError;
-
-    fn try_from(v: ParameterValue) -> Result<Self, NotSetError> {
-        Ok(match v {
-            ParameterValue::NotSet => return Err(NotSetError),
-            ParameterValue::Boolean(b) => ParamValue::Bool(b),
-            ParameterValue::Integer(i) => ParamValue::Integer(i),
-            ParameterValue::Double(d) => ParamValue::Double(d),
-            ParameterValue::String(s) => ParamValue::String(s),
-            ParameterValue::ByteArray(a) => ParamValue::ByteArray(a),
-            ParameterValue::BooleanArray(a) => ParamValue::BoolArray(a),
-            ParameterValue::IntegerArray(a) => ParamValue::IntegerArray(a),
-            ParameterValue::DoubleArray(a) => ParamValue::DoubleArray(a),
-            ParameterValue::StringArray(a) => ParamValue::StringArray(a),
-        })
+/// The name of `value`'s type in this module's messages (`"bool"`, `"integer"`, `"double"`,
+/// `"string"`, `"bool array"`, ...).
+fn type_name(value: &Value) -> &'static str {
+    match value {
+        Value::NotSet => "not set",
+        Value::Boolean(_) => "bool",
+        Value::Integer(_) => "integer",
+        Value::Double(_) => "double",
+        Value::String(_) => "string",
+        Value::BooleanArray(_) => "bool array",
+        Value::IntegerArray(_) => "integer array",
+        Value::DoubleArray(_) => "double array",
+        Value::StringArray(_) => "string array",
+        Value::ByteArray(_) => "byte array",
     }
 }
 
@@ -349,7 +267,7 @@ pub struct RosArgs {
     /// The parameter assignments that apply to this node, in application order; a name may
     /// appear more than once and the later one wins ([`RosArgs::param`],
     /// [`RosArgs::effective_params`]).
-    pub params: Vec<(String, ParamValue)>,
+    pub params: Vec<(String, Value)>,
     /// The `--params-file` paths, in command-line order (all were read).
     pub params_files: Vec<PathBuf>,
     /// Accepted but ignored ROS arguments (`--log-level debug`, `--enclave /e`, ...), flags
@@ -525,7 +443,7 @@ impl RosArgs {
 
     /// The value the node gets for parameter `name` from the command line and parameter
     /// files (the last assignment in [`RosArgs::params`]), if any.
-    pub fn param(&self, name: &str) -> Option<&ParamValue> {
+    pub fn param(&self, name: &str) -> Option<&Value> {
         self.params
             .iter()
             .rev()
@@ -534,7 +452,7 @@ impl RosArgs {
     }
 
     /// Every parameter the node gets, each with its final value, sorted by name.
-    pub fn effective_params(&self) -> BTreeMap<String, ParamValue> {
+    pub fn effective_params(&self) -> BTreeMap<String, Value> {
         self.params.iter().cloned().collect()
     }
 
@@ -770,11 +688,11 @@ fn parse_remap_rule(rule: &str) -> Result<RemapRule, ArgsError> {
 /// parameter name (a later assignment replaces the value in place), as rcl's `rcl_params_t`.
 #[derive(Debug, Default)]
 struct ParamStore {
-    entries: Vec<(String, Vec<(String, ParamValue)>)>,
+    entries: Vec<(String, Vec<(String, Value)>)>,
 }
 
 impl ParamStore {
-    fn set(&mut self, key: &str, name: String, value: ParamValue) {
+    fn set(&mut self, key: &str, name: String, value: Value) {
         let idx = match self.entries.iter().position(|(k, _)| k == key) {
             Some(idx) => idx,
             None => {
@@ -789,7 +707,7 @@ impl ParamStore {
         }
     }
 
-    fn resolve(&self, fqn: &str) -> Vec<(String, ParamValue)> {
+    fn resolve(&self, fqn: &str) -> Vec<(String, Value)> {
         self.entries
             .iter()
             .filter(|(key, _)| node_key_matches(key, fqn))
@@ -1032,9 +950,9 @@ fn is_str_tag(tag: &Option<Tag>) -> bool {
 }
 
 /// rcl's typing of one YAML scalar.
-fn scalar_value(text: &str, style: TScalarStyle, tag: &Option<Tag>) -> Result<ParamValue, String> {
+fn scalar_value(text: &str, style: TScalarStyle, tag: &Option<Tag>) -> Result<Value, String> {
     if is_str_tag(tag) {
-        return Ok(ParamValue::String(text.to_string()));
+        return Ok(Value::String(text.to_string()));
     }
     let quoted = matches!(
         style,
@@ -1045,25 +963,25 @@ fn scalar_value(text: &str, style: TScalarStyle, tag: &Option<Tag>) -> Result<Pa
             return Err("no value (write '' for an empty string)".into());
         }
         if TRUE_WORDS.contains(&text) {
-            return Ok(ParamValue::Bool(true));
+            return Ok(Value::Boolean(true));
         }
         if FALSE_WORDS.contains(&text) {
-            return Ok(ParamValue::Bool(false));
+            return Ok(Value::Boolean(false));
         }
         if let Some(i) = c_strtoll(text) {
-            return Ok(ParamValue::Integer(i));
+            return Ok(Value::Integer(i));
         }
         if let Some(d) = c_strtod(text) {
-            return Ok(ParamValue::Double(d));
+            return Ok(Value::Double(d));
         }
     }
-    Ok(ParamValue::String(text.to_string()))
+    Ok(Value::String(text.to_string()))
 }
 
 /// A value error: (line, offending text, reason).
 type ValueError = (usize, String, String);
 
-fn node_value(node: &YNode) -> Result<ParamValue, ValueError> {
+fn node_value(node: &YNode) -> Result<Value, ValueError> {
     match node {
         YNode::Scalar {
             text,
@@ -1085,7 +1003,7 @@ fn node_value(node: &YNode) -> Result<ParamValue, ValueError> {
     }
 }
 
-fn seq_value(items: &[YNode], line: usize) -> Result<ParamValue, ValueError> {
+fn seq_value(items: &[YNode], line: usize) -> Result<Value, ValueError> {
     if items.is_empty() {
         return Err((
             line,
@@ -1093,7 +1011,7 @@ fn seq_value(items: &[YNode], line: usize) -> Result<ParamValue, ValueError> {
             "empty array: its element type can't be inferred".into(),
         ));
     }
-    let mut array: Option<ParamValue> = None;
+    let mut array: Option<Value> = None;
     for item in items {
         if !matches!(item, YNode::Scalar { .. }) {
             return Err((
@@ -1104,25 +1022,25 @@ fn seq_value(items: &[YNode], line: usize) -> Result<ParamValue, ValueError> {
         }
         let value = node_value(item)?;
         match (&mut array, value) {
-            (None, ParamValue::Bool(b)) => array = Some(ParamValue::BoolArray(vec![b])),
-            (None, ParamValue::Integer(x)) => array = Some(ParamValue::IntegerArray(vec![x])),
-            (None, ParamValue::Double(x)) => array = Some(ParamValue::DoubleArray(vec![x])),
-            (None, ParamValue::String(s)) => array = Some(ParamValue::StringArray(vec![s])),
-            (Some(ParamValue::BoolArray(a)), ParamValue::Bool(b)) => a.push(b),
-            (Some(ParamValue::IntegerArray(a)), ParamValue::Integer(x)) => a.push(x),
-            (Some(ParamValue::DoubleArray(a)), ParamValue::Double(x)) => a.push(x),
-            (Some(ParamValue::StringArray(a)), ParamValue::String(s)) => a.push(s),
+            (None, Value::Boolean(b)) => array = Some(Value::BooleanArray(vec![b])),
+            (None, Value::Integer(x)) => array = Some(Value::IntegerArray(vec![x])),
+            (None, Value::Double(x)) => array = Some(Value::DoubleArray(vec![x])),
+            (None, Value::String(s)) => array = Some(Value::StringArray(vec![s])),
+            (Some(Value::BooleanArray(a)), Value::Boolean(b)) => a.push(b),
+            (Some(Value::IntegerArray(a)), Value::Integer(x)) => a.push(x),
+            (Some(Value::DoubleArray(a)), Value::Double(x)) => a.push(x),
+            (Some(Value::StringArray(a)), Value::String(s)) => a.push(s),
             (first, odd) => {
                 let first = first
                     .as_ref()
-                    .map_or("?", |a| a.type_name().trim_end_matches(" array"));
+                    .map_or("?", |a| type_name(a).trim_end_matches(" array"));
                 return Err((
                     item.line(),
                     item.excerpt(),
                     format!(
                         "array mixes {first} and {} elements; ROS 2 arrays have one element \
                          type (write 0.0, not 0, in a double array)",
-                        odd.type_name()
+                        type_name(&odd)
                     ),
                 ));
             }
@@ -1132,7 +1050,7 @@ fn seq_value(items: &[YNode], line: usize) -> Result<ParamValue, ValueError> {
 }
 
 /// The YAML value of a `-p name:=value` rule.
-fn parse_value_text(text: &str) -> Result<ParamValue, String> {
+fn parse_value_text(text: &str) -> Result<Value, String> {
     let docs = parse_yaml(text).map_err(|(_, info)| format!("bad YAML value: {info}"))?;
     match docs.as_slice() {
         [] => Err("no value after `:=` (write '' for an empty string)".into()),
