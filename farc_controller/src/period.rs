@@ -40,6 +40,8 @@
 //! Zero torque is the fallback wherever the law's torque is not sent: no state yet, a
 //! stale state, a failed step or a non-finite torque (each its own [`Status`], counted
 //! by [`StatusKind`] in [`Counts`]); and [`ControlCore::stop`] gives the final zero command.
+//! On every trigger an accepted state that a newer one replaced before any period took it is
+//! counted in [`Counts::superseded`] (from the gaps in [`Sample::seq`]).
 //!
 //! Times are [`LoopTime`]s: `i64` nanoseconds on the node (ROS time, or the monotonic
 //! clock), `f64` seconds offline (`t = k dt` exactly as the runner always computed it).

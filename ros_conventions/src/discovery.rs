@@ -36,16 +36,16 @@
 //!    [`DiscoveryWarning::StaticPeersIgnoredWhenOff`] is logged if any were given.
 //!
 //! Any non-empty `ROS_LOCALHOST_ONLY` also logs [`DiscoveryWarning::LocalhostOnlyDeprecated`],
-//! as rcl does. Warnings go to the `log` crate (target `ros_node::discovery`, the module
-//! they were logged from before this one moved out of `ros_node`, kept for log filters);
+//! as rcl does. Warnings go to the `log` crate under this module's path ([`LOG_TARGET`]);
 //! [`DiscoveryConfig::from_env_with_warnings`] returns them instead.
 
 use std::fmt;
 
 use thiserror::Error;
 
-/// The `log` target of the warnings of [`DiscoveryConfig::from_env`].
-pub const LOG_TARGET: &str = "ros_node::discovery";
+/// The `log` target of the warnings of [`DiscoveryConfig::from_env`]: this module's path
+/// (`RUST_LOG=ros_conventions::discovery=warn` filters them).
+pub const LOG_TARGET: &str = module_path!();
 
 /// `ROS_DOMAIN_ID`.
 pub const ENV_DOMAIN_ID: &str = "ROS_DOMAIN_ID";

@@ -17,7 +17,8 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use ros_node::discovery::{
-    ContextError, DiscoveryConfig, DiscoveryError, DiscoveryRange, DiscoveryWarning, build_context,
+    ContextError, DiscoveryConfig, DiscoveryError, DiscoveryRange, DiscoveryWarning, LOG_TARGET,
+    build_context,
 };
 use ros2_client::dds::rustdds::{DomainParticipantStatusEvent, RTPSEntity, StatusEvented};
 use ros2_client::{Context, MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
@@ -42,7 +43,8 @@ fn cfg(vars: &[(&str, &str)]) -> DiscoveryConfig {
     resolve(vars).unwrap().0
 }
 
-/// Collects the warnings logged by `ros_node::discovery`.
+/// Collects the warnings logged by the discovery rules (target [`LOG_TARGET`], in
+/// `ros_conventions`) and by the context builder (`ros_node::discovery`).
 struct Capture;
 static LOGS: Mutex<Vec<String>> = Mutex::new(Vec::new());
 impl log::Log for Capture {
@@ -50,7 +52,7 @@ impl log::Log for Capture {
         m.level() <= log::Level::Warn
     }
     fn log(&self, r: &log::Record<'_>) {
-        if r.target().starts_with("ros_node::discovery") {
+        if r.target() == LOG_TARGET || r.target() == "ros_node::discovery" {
             LOGS.lock().unwrap().push(r.args().to_string());
         }
     }
