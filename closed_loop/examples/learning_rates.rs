@@ -4,12 +4,13 @@
 //!
 //! `cargo run --release -p closed_loop --example learning_rates -- [--gamma G] [--lt L]
 //!  [--seed S] [--noise SCALE] [--orbit] [--fig8] [--heavy] [--qsets K] [--qdsets K] [--wps W]
-//!  [--freeze T] [--dur T]
+//!  [--freeze T] [--dur T] [--ki LAMBDA_I [--zmax Z] | --no-integral]
 //!  [--anneal [--gf G] [--ta T] [--kappa K] [--ts T] [--tl T]] [--identifier [--g0 G] [--g1 G] [--tid T]]`
 //!
 //! `--gamma`: composite gain γ (1/s); `--lt`: the tracking-error rates λ_u = λ_w (`--lw`
 //! sets λ_w alone); `--qsets`/`--qdsets`/`--wps`: sets per angle / per rate and width per
-//! spacing of the partition (over the same range).
+//! spacing of the partition (over the same range); `--ki`/`--zmax`: the integral action's
+//! `Lambda_I` and bound on `|z|` (Eq. L14), `--no-integral` without it.
 use closed_loop::cases::Named;
 use closed_loop::metrics::MetricsAcc;
 use closed_loop::runner::{ControllerSpec, Disturbance, Noise, Scenario, Schedule, run_with};
@@ -90,6 +91,15 @@ fn main() -> anyhow::Result<()> {
                 anneal_time: get("--tid", id.anneal_time),
             });
         }
+    }
+    let ki = get("--ki", 0.0);
+    if args.iter().any(|a| a == "--no-integral") {
+        p.integral = None;
+    } else if ki > 0.0 {
+        p.integral = Some(farc_controller::law::IntegralAction {
+            rate: ki,
+            limit: get("--zmax", 0.01),
+        });
     }
     p.alpha = vec![get("--alpha", p.alpha[0]); 2];
     p.beta = get("--beta", p.beta);

@@ -25,9 +25,9 @@ pub enum Named {
     /// For comparison.
     FarcClipped,
     /// The learning variant: composite adaptation (prediction error and tracking error),
-    /// W_hat kept symmetric positive definite, a partition of the whole joint range, and
-    /// beta Lambda = 2000 N m/rad (docs/paper-notes.md, "The learning variant"). The
-    /// nodes' and the CLI's default.
+    /// W_hat kept symmetric positive definite, fuzzy sets over the reference's range,
+    /// integral action, and beta Lambda = 2000 N m/rad (docs/paper-notes.md, "The learning
+    /// variant"). The nodes' and the CLI's default.
     FarcLearning,
     /// The paper's PD: kp = 250, kd = 25, ground gravity term.
     Pd,

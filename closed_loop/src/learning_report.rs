@@ -153,16 +153,22 @@ fn carries_jobs() -> Vec<Job> {
                 .disturbances
                 .push(Disturbance::FreezeAdaptation { at: 60.0 });
             let (_, fr) = measure(&frozen, &spec, &win)?;
+            let mut untrained = sc.clone();
+            untrained
+                .disturbances
+                .push(Disturbance::FreezeAdaptation { at: 0.0 });
+            let (_, none) = measure(&untrained, &spec, &win)?;
             let p = FarcParams::learning(2);
             let mut pd = PdParams::plain(p.beta * p.lambda[0], p.beta, 2);
             pd.torque_limit = vec![LIMIT; 2];
             let (_, pdm) = measure(&sc, &ControllerSpec::Pd(pd), &win)?;
             Ok(format!(
-                "| {name} | {} | {} | {} | {} | {} |",
+                "| {name} | {} | {} | {} | {} | {} | {} |",
                 mm(learn[0].task_rms),
                 f3(learn[0].qdd_rel),
                 mm(fr[0].task_rms),
                 f3(fr[0].qdd_rel),
+                mm(none[0].task_rms),
                 mm(pdm[0].task_rms)
             ))
         }));
@@ -441,9 +447,10 @@ pub fn report() -> Result<String> {
         "# The learning variant `farc-learning`: measured\n\n\
          Produced by `cargo run --release -p closed_loop --bin farc_offline -- learning --out docs/learning.md` \
          (deterministic; cases run on all cores). Design and stability argument: `docs/paper-notes.md`, \
-         \"The learning variant\" (Eqs. L1–L9). Tests: `closed_loop/tests/learning.rs`.\n\n\
+         \"The learning variant\" (Eqs. L1–L14). Tests: `closed_loop/tests/learning.rs`.\n\n\
          Parameters (`FarcParams::learning_for`): β = {}, Λ = {}, α = {}, ε = {:e}; composite gain γ = {} 1/s, \
          filter a = {} rad/s, torque scale {} N·m, outlier threshold {} rad/s²; tracking-error rates λ_u = λ_w = {}; \
+         integral action Λ_I = {} 1/s², |z_i| ≤ {} rad·s (Eq. L14); \
          `W_hat` rules symmetric with eigenvalues in [{}, {}], started at {}·I; fuzzy sets: {} per joint angle over the \
          reference's range ± {} rad, {} per rate over its range ± {} rad/s. Arm: Table 1; trajectory: the Table 2 \
          circle unless stated; 1 kHz, RK4; torque limit {LIMIT} N·m. \"Study's noise\": σ_q = 1e-4 rad, \
@@ -459,6 +466,8 @@ pub fn report() -> Result<String> {
         p.composite.as_ref().map_or(0.0, |c| c.torque_scale),
         p.composite.as_ref().map_or(0.0, |c| c.outlier_threshold),
         p.lambda_u,
+        p.integral.map_or(0.0, |i| i.rate),
+        p.integral.map_or(0.0, |i| i.limit),
         p.w_spd.map_or(0.0, |b| b.w_min),
         p.w_spd.map_or(0.0, |b| b.w_max),
         p.w_init,
@@ -483,8 +492,9 @@ pub fn report() -> Result<String> {
         ),
         (
             "## 2. What carries the tracking: the adaptation frozen at 60 s (study's noise; RMS over [80, 120] s)\n\n\
-             | model | learning: task RMS (mm) | prediction | frozen at 60 s: task RMS (mm) | prediction | PD with the \
-             same feedback (kp = βΛ, kd = β): task RMS (mm) |\n|---|---|---|---|---|---|"
+             | model | learning: task RMS (mm) | prediction | frozen at 60 s: task RMS (mm) | prediction | no learned \
+             model (the law frozen at 0 s: Û = 0, Ŵ = w_init·I, the same feedback and integral action): task RMS (mm) \
+             | PD with the same stiffness and damping (kp = βΛ, kd = β): task RMS (mm) |\n|---|---|---|---|---|---|---|"
                 .into(),
             carries_jobs(),
         ),

@@ -230,7 +230,7 @@ pub fn plan(long_s: f64) -> Plan<'static> {
          1 kHz control with zero-order hold, RK4 at 1 ms; metrics over t ∈ [2, 10] s unless stated. \
          Controllers: **FARC (bounded)** = Table 2 with ε = 0.1, bounded by construction (box projections, \
          leakage, a noise-sized dead zone; `docs/paper-notes.md`, Eqs. B1–B9); **FARC (learning)** = the learning variant, \
-         the nodes' and the CLI's default (composite adaptation, Ŵ kept positive definite, β·Λ = 2000; Eqs. L1–L11); \
+         the nodes' and the CLI's default (composite adaptation, Ŵ kept positive definite, integral action, β·Λ = 2000; Eqs. L1–L14); \
          **FARC (clipped, before #14)** = \
          the previous default (ε = 0.1 and clips); **FARC (as printed)** = Table 2 exactly; **PD + gravity** = the paper's baseline (kp = 250, kd = 25, \
          ground G(q) also in orbit); **PD kp=25000 kd=500** = a plain PD with FARC's effective gains β·Λ and β; \

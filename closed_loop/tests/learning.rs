@@ -82,33 +82,41 @@ fn learning_variant_predicts_qdd_within_20_percent_from_60_s_on() {
 }
 
 /// Invariant (issue 14 C, the model carries the tracking), with the study's noise: frozen
-/// at 60 s, the learned model alone tracks over [80, 120] s below 0.3 mm RMS (the tip's
-/// measurement noise is ~0.14 mm) and within 3× of the run that keeps learning, while a
-/// PD with the same feedback (kp = beta Lambda = 2000 N·m/rad, kd = beta = 80 N·m·s/rad)
-/// is at least 20× worse than the frozen model: without the model the same gains do not
-/// track. (The issue asks for "within 20 %"; measured: 2.9× on the ground, see
-/// docs/results.md — the model is not converged at 60 s and keeps improving.)
+/// at 60 s, the learned model alone tracks over [80, 120] s within 20 % of the run that
+/// keeps learning (the issue's bar), while the same law with no learned model (frozen at
+/// 0 s: `U_hat = 0`, `W_hat = w_init I`, the same feedback and integral action) is at least
+/// 2.5× worse, and a PD with the same stiffness and damping (kp = beta Lambda = 2000
+/// N·m/rad, kd = beta = 80 N·m·s/rad) at least 20× worse. Measured (seed 3, 2026-12-22):
+/// ground 0.079 / 0.080 / 0.53 / 15.6 mm, orbit 0.019 / 0.019 / 0.060 / 0.58 mm.
 #[test]
-fn frozen_learned_model_tracks_like_the_learning_one_and_an_equal_gain_pd_does_not() {
+fn frozen_learned_model_tracks_within_20_percent_of_the_learning_one_and_no_model_does_not() {
     for schedule in [Schedule::Ground, Schedule::Space] {
         let sc = scenario(schedule, 120.0, 1.0, 3);
-        let mut frozen = sc.clone();
-        frozen
-            .disturbances
-            .push(Disturbance::FreezeAdaptation { at: 60.0 });
+        let frozen_at = |at: f64| {
+            let mut f = sc.clone();
+            f.disturbances.push(Disturbance::FreezeAdaptation { at });
+            f
+        };
         let win = [(80.0, 120.0)];
         let (s, w) = run_spec_windows(&sc, &learning(), &win);
-        let (sf, wf) = run_spec_windows(&frozen, &learning(), &win);
+        let (sf, wf) = run_spec_windows(&frozen_at(60.0), &learning(), &win);
+        let (s0, w0) = run_spec_windows(&frozen_at(0.0), &learning(), &win);
         let p = FarcParams::learning(2);
         let mut pd = PdParams::plain(p.beta * p.lambda[0], p.beta, 2);
         pd.torque_limit = vec![LIMIT; 2];
         let (sp, wp) = run_spec_windows(&sc, &ControllerSpec::Pd(pd), &win);
-        assert!(s.diverged.is_none() && sf.diverged.is_none() && sp.diverged.is_none());
-        let (a, f, d) = (w[0].task_rms(), wf[0].task_rms(), wp[0].task_rms());
-        eprintln!("{schedule:?}: learning {a:.6} m, frozen {f:.6} m, PD {d:.6} m");
+        for run in [&s, &sf, &s0, &sp] {
+            assert!(run.diverged.is_none(), "{schedule:?}");
+        }
+        let (a, f) = (w[0].task_rms(), wf[0].task_rms());
+        let (none, d) = (w0[0].task_rms(), wp[0].task_rms());
+        eprintln!(
+            "{schedule:?}: learning {a:.6} m, frozen {f:.6} m, no model {none:.6} m, PD {d:.6} m"
+        );
+        assert!(f <= 1.2 * a, "{schedule:?}: frozen {f} vs learning {a}");
         assert!(
-            f <= 0.3e-3 && f <= 3.0 * a,
-            "{schedule:?}: frozen {f} vs learning {a}"
+            none >= 2.5 * f,
+            "{schedule:?}: no model {none} vs frozen {f}"
         );
         assert!(d >= 20.0 * f, "{schedule:?}: PD {d} vs frozen {f}");
     }

@@ -1,5 +1,5 @@
 //! Composite adaptation and the inverse-inertia projection of the learning variant
-//! `farc-learning` (issue 14 B; `docs/paper-notes.md`, "The learning variant", Eqs. L1–L9).
+//! `farc-learning` (issue 14 B; `docs/paper-notes.md`, "The learning variant", Eqs. L1–L14).
 //!
 //! The plant is `qdd = U(x) + W(x) tau` (paper Eq. 8, `W = M^-1`). The printed adaptation
 //! (Eqs. 29–30) is driven by the tracking error `r` only, so nothing asks

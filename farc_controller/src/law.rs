@@ -1,7 +1,10 @@
 //! The fuzzy adaptive robust control law (paper Section 4.1, Eqs. 12–34, Table 2).
 //!
 //! Tracking errors (Eqs. 12–14), with the paper's `q_d` written `q_ref`:
-//! `e = q_ref - q`, `r = ed + Lambda e`, `qdd_r = qdd_ref + Lambda ed`.
+//! `e = q_ref - q`, `r = ed + Lambda e`, `qdd_r = qdd_ref + Lambda ed`; with the integral
+//! action of the learning variant (Eq. L14 of `docs/paper-notes.md`, not in the paper)
+//! `r = ed + Lambda e + Lambda_I z`, `qdd_r = qdd_ref + Lambda ed + Lambda_I z'`, `z' = e`,
+//! each `|z_i|` bounded.
 //!
 //! Fuzzy estimates (Eqs. 15–16): `u_hat_i = xi_u(x)^T theta_u_i`,
 //! `w_hat_ij = xi_w(x)^T theta_w_ij`, `x = [q, qd]`.
@@ -221,8 +224,16 @@ pub const LEARNING_ALPHA: f64 = 0.2;
 pub const LEARNING_BETA: f64 = 80.0;
 /// `Lambda` [1/s].
 pub const LEARNING_LAMBDA: f64 = 25.0;
-/// Tracking-error adaptation rates `lambda_u = lambda_w` (Eqs. 29–30).
-pub const LEARNING_LAMBDA_TRACKING: f64 = 0.5;
+/// `Lambda_I` of the integral action (Eq. L14) [1/s^2]: the error dynamics on `r = 0`,
+/// `s^2 + Lambda s + Lambda_I`, damped at `zeta = 1/sqrt(2)` (`Lambda_I = Lambda^2 / 2`).
+pub const LEARNING_INTEGRAL_RATE: f64 = LEARNING_LAMBDA * LEARNING_LAMBDA / 2.0;
+/// Bound on each `|z_i|` of the integral action (Eq. L14) [rad s]: `Lambda_I z` up to
+/// 3.1 rad/s in `r`.
+pub const LEARNING_INTEGRAL_LIMIT: f64 = 0.01;
+/// Tracking-error adaptation rates `lambda_u = lambda_w` (Eqs. 29–30). Small: with the
+/// integral action (L14) carrying the local correction, the model is fitted by the
+/// prediction error over the whole path (L10).
+pub const LEARNING_LAMBDA_TRACKING: f64 = 0.02;
 /// `epsilon` of Eqs. (26), (28): far below `w_min^2`, so `tau_c ~ W_hat^-1 (...)`.
 pub const LEARNING_EPSILON: f64 = 1e-6;
 /// Initial inverse inertia of every rule [rad/(N m s^2)] (Eq. L7): 1 / (2 kg m^2).
@@ -232,8 +243,9 @@ pub const LEARNING_W_MIN: f64 = 0.02;
 pub const LEARNING_W_MAX: f64 = 20.0;
 /// Filter bandwidth `a` of Eq. (L1) [rad/s].
 pub const LEARNING_FILTER_BANDWIDTH: f64 = 20.0;
-/// Normalized composite gain `gamma` of Eq. (L4) [1/s].
-pub const LEARNING_COMPOSITE_GAIN: f64 = 100.0;
+/// Normalized composite gain `gamma` of Eq. (L4) [1/s]: a memory `1/gamma` of 20 ms on
+/// the excited directions (L10, L14).
+pub const LEARNING_COMPOSITE_GAIN: f64 = 50.0;
 /// Torque scale `tau_s` of Eq. (L4) [N m].
 pub const LEARNING_TORQUE_SCALE: f64 = 50.0;
 /// Outlier threshold of the prediction error, Eq. (L3) [rad/s^2]: ten times the gravity
@@ -316,6 +328,24 @@ pub struct FarcParams {
     /// L1–L4). `None` = the printed adaptation, driven by `r` only.
     #[serde(default)]
     pub composite: Option<CompositeParams>,
+    /// Integral action in the sliding variable (Eq. L14): `r = ed + Lambda e + Lambda_I z`,
+    /// `z = integral of e`, bounded. `None` = the paper's `r`.
+    #[serde(default)]
+    pub integral: Option<IntegralAction>,
+}
+
+/// Integral action in the sliding variable (`docs/paper-notes.md`, Eq. L14):
+/// `z' = e` with each `|z_i| <= limit` (held at the bound, and held while the torque is
+/// limited), `r = ed + Lambda e + Lambda_I z`, `qdd_r = qdd_ref + Lambda ed + Lambda_I z'`.
+/// It is feedback, not adaptation: [`Adaptation::Frozen`] keeps it running;
+/// [`FarcLaw::reset`] sets `z = 0`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntegralAction {
+    /// `Lambda_I` [1/s^2], >= 0 (0: `z` has no effect).
+    pub rate: f64,
+    /// Bound on each `|z_i|` [rad s], > 0.
+    pub limit: f64,
 }
 
 impl FarcParams {
@@ -347,6 +377,7 @@ impl FarcParams {
             w_init: 0.0,
             w_spd: None,
             composite: None,
+            integral: None,
         }
     }
 
@@ -444,6 +475,10 @@ impl FarcParams {
                 // Optional (L13): measured, not the default.
                 identifier: None,
             }),
+            integral: Some(IntegralAction {
+                rate: LEARNING_INTEGRAL_RATE,
+                limit: LEARNING_INTEGRAL_LIMIT,
+            }),
             ..Self::table2(n)
         }
     }
@@ -521,6 +556,10 @@ impl FarcParams {
         self.fuzzy_u.validate(2 * n)?;
         self.fuzzy_w.validate(2 * n)?;
         nonneg("w_init", self.w_init)?;
+        if let Some(ia) = &self.integral {
+            nonneg("integral.rate", ia.rate)?;
+            pos("integral.limit", ia.limit)?;
+        }
         if let Some(b) = &self.w_spd {
             b.validate(n)?;
             if !(self.w_init >= b.w_min && self.w_init <= b.w_max) {
@@ -684,6 +723,8 @@ pub struct FarcLaw {
     /// Filters of the composite adaptation (Eqs. L1–L4), if it is on.
     composite: Option<CompositeState>,
     adaptation: Adaptation,
+    /// `z`, the bounded integral of `e` (Eq. L14) [rad s].
+    z: DVector<f64>,
     x: Vec<f64>,
     qdd_r: DVector<f64>,
     v: DVector<f64>,
@@ -731,6 +772,7 @@ impl FarcLaw {
                 .as_ref()
                 .map(|c| CompositeState::new(n, mu, mw, c.identifier.is_some())),
             adaptation: Adaptation::Running,
+            z: zv(),
             x: vec![0.0; 2 * n],
             qdd_r: zv(),
             v: zv(),
@@ -765,6 +807,7 @@ impl FarcLaw {
         s.eps_w.fill(0.0);
         s.eps_tau = 0.0;
         s.delta = self.params.delta0;
+        self.z.fill(0.0);
     }
 
     pub fn params(&self) -> &FarcParams {
@@ -813,6 +856,11 @@ impl FarcLaw {
 
     pub fn adaptation(&self) -> Adaptation {
         self.adaptation
+    }
+
+    /// `z`, the integral of `e` of the integral action (Eq. L14) [rad s]; zeros without it.
+    pub fn integral_state(&self) -> &[f64] {
+        self.z.as_slice()
     }
 
     /// Run or hold every adaptive law (see [`Adaptation`]). The state is kept either way.
@@ -917,6 +965,18 @@ impl FarcLaw {
             t.r[i] = t.ed[i] + p.lambda[i] * t.e[i];
             self.qdd_r[i] = reference.qdd[i] + p.lambda[i] * t.ed[i];
         }
+        // Integral action (Eq. L14): z' = e, held at its bound (and then q_r' has no
+        // Lambda_I e term: z does not move).
+        if let Some(ia) = &p.integral {
+            for i in 0..n {
+                let moving = !((self.z[i] >= ia.limit && t.e[i] > 0.0)
+                    || (self.z[i] <= -ia.limit && t.e[i] < 0.0));
+                t.r[i] += ia.rate * self.z[i];
+                if moving {
+                    self.qdd_r[i] += ia.rate * t.e[i];
+                }
+            }
+        }
         // Fuzzy basis on x = [q, qd]; Eqs. (15)-(16).
         self.x[..n].copy_from_slice(q);
         self.x[n..].copy_from_slice(qd);
@@ -1020,6 +1080,16 @@ impl FarcLaw {
         }
         if t.tau.iter().any(|v| !v.is_finite()) {
             return Err(StepError::NonFiniteOutput { what: "tau" });
+        }
+
+        // Integral state (Eq. L14), held while the torque is limited (anti-windup); it is
+        // feedback, not adaptation: a frozen law keeps it.
+        if let Some(ia) = &p.integral
+            && !t.saturated
+        {
+            for i in 0..n {
+                self.z[i] = (self.z[i] + t.e[i] * dt).clamp(-ia.limit, ia.limit);
+            }
         }
 
         // Adaptation, Eqs. (29)-(34), explicit Euler over dt, with the modifications of
@@ -1476,6 +1546,90 @@ mod tests {
         law.set_adaptation(Adaptation::Running);
         law.step(&q, &qd, &r, 1e-3).unwrap();
         assert_ne!(law.state(), &held);
+    }
+
+    /// Eq. (L14): `r` carries `Lambda_I z` with `z` the integral of `e` (explicit Euler),
+    /// `qdd_r` carries `Lambda_I e`; a law without the integral action differs by exactly
+    /// those terms, and `reset` forgets `z`.
+    #[test]
+    fn integral_action_adds_lambda_i_times_the_integral_of_e_to_r() {
+        let mut p = FarcParams::learning(2);
+        let ia = p
+            .integral
+            .expect("the learning variant has the integral action");
+        let (q, qd, r) = far(0.001);
+        let mut law = FarcLaw::new(p.clone()).unwrap();
+        p.integral = None;
+        let mut plain = FarcLaw::new(p).unwrap();
+        let dt = 1e-3;
+        for k in 0..5 {
+            let t = law.step(&q, &qd, &r, dt).unwrap().clone();
+            let t0 = plain.step(&q, &qd, &r, dt).unwrap().clone();
+            for i in 0..2 {
+                let z = k as f64 * dt * t.e[i];
+                assert!(
+                    (t.r[i] - t0.r[i] - ia.rate * z).abs() < 1e-12,
+                    "r at step {k}"
+                );
+                assert!((law.qdd_r[i] - plain.qdd_r[i] - ia.rate * t.e[i]).abs() < 1e-12);
+            }
+        }
+        assert!((law.integral_state()[0] - 5.0 * dt * law.terms().e[0]).abs() < 1e-15);
+        law.reset();
+        assert_eq!(law.integral_state(), &[0.0, 0.0]);
+    }
+
+    /// Eq. (L14) anti-windup: `z` stops at its bound (and `qdd_r` then has no `Lambda_I e`
+    /// term), does not move while the torque is limited, and keeps integrating when the
+    /// adaptation is frozen (it is feedback, not adaptation).
+    #[test]
+    fn integral_state_stops_at_its_bound_and_while_saturated_and_runs_when_frozen() {
+        let mut p = FarcParams::learning(2);
+        p.integral = Some(IntegralAction {
+            rate: 100.0,
+            limit: 1e-3,
+        });
+        let (q, qd, r) = far(0.001);
+        let mut law = FarcLaw::new(p.clone()).unwrap();
+        for _ in 0..10_000 {
+            law.step(&q, &qd, &r, 1e-3).unwrap();
+        }
+        let t = law.terms();
+        assert!(!t.saturated);
+        for i in 0..2 {
+            assert_eq!(law.integral_state()[i], 1e-3_f64.copysign(t.e[i]));
+            let plain = r.qdd[i] + p.lambda[i] * t.ed[i];
+            assert!(
+                (law.qdd_r[i] - plain).abs() < 1e-12,
+                "no Lambda_I e at the bound"
+            );
+        }
+        // Saturated: far off with a 1 N m limit.
+        p.torque_limit = vec![1.0; 2];
+        let mut sat = FarcLaw::new(p.clone()).unwrap();
+        let (q, qd, r) = far(0.5);
+        for _ in 0..100 {
+            assert!(sat.step(&q, &qd, &r, 1e-3).unwrap().saturated);
+        }
+        assert_eq!(sat.integral_state(), &[0.0, 0.0]);
+        // Frozen: the adaptive state is held, z is not.
+        let (q, qd, r) = far(0.001);
+        let mut frozen = FarcLaw::new(FarcParams::learning(2)).unwrap();
+        frozen.set_adaptation(Adaptation::Frozen);
+        for _ in 0..10 {
+            frozen.step(&q, &qd, &r, 1e-3).unwrap();
+        }
+        assert!(frozen.integral_state().iter().all(|z| *z != 0.0));
+    }
+
+    #[test]
+    fn validation_rejects_a_negative_integral_rate_and_a_zero_integral_limit() {
+        for (rate, limit, field) in [(-1.0, 0.01, "integral.rate"), (1.0, 0.0, "integral.limit")] {
+            let mut p = FarcParams::learning(2);
+            p.integral = Some(IntegralAction { rate, limit });
+            let e = FarcLaw::new(p).unwrap_err();
+            assert!(e.to_string().contains(field), "{e}");
+        }
     }
 
     /// A trajectory of states that excites the model: the circle's reference with an error

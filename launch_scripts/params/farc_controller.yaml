@@ -3,15 +3,15 @@
 farc_controller:
   ros__parameters:
     # Control law: farc-learning (the default: composite adaptation on the prediction
-    # error, W_hat kept positive definite, fuzzy sets over the trajectory's range, beta
-    # Lambda = 2000 N m/rad: docs/paper-notes.md, L1-L11; its gains are the learning.*
-    # parameters, the farc.* and fuzzy.* ones do not apply), farc (fuzzy adaptive robust
-    # with Table 2's gains, bounded by construction; beta Lambda = 25 000 N m/rad
-    # chatters at the torque limit after the thread stalls of a machine without
-    # real-time scheduling, L11), farc-printed (Eqs. 29-34 exactly as printed, Table 2's
-    # epsilon = 0.001, no projections; farc.delta_min, eps_hat_max, theta_max,
-    # theta_leakage, freeze_when_saturated and epsilon do not apply) or pd (the paper's
-    # PD baseline).
+    # error, W_hat kept positive definite, fuzzy sets over the trajectory's range,
+    # integral action, beta Lambda = 2000 N m/rad: docs/paper-notes.md, L1-L14; its
+    # gains are the learning.* parameters, the farc.* and fuzzy.* ones do not apply),
+    # farc (fuzzy adaptive robust with Table 2's gains, bounded by construction; beta
+    # Lambda = 25 000 N m/rad chatters at the torque limit after the thread stalls of a
+    # machine without real-time scheduling, L11), farc-printed (Eqs. 29-34 exactly as
+    # printed, Table 2's epsilon = 0.001, no projections; farc.delta_min, eps_hat_max,
+    # theta_max, theta_leakage, freeze_when_saturated and epsilon do not apply) or pd
+    # (the paper's PD baseline).
     controller: "farc-learning"
     # Gravity the controller assumes: ground or space. Only the PD baseline's gravity
     # term follows it; the FARC law is unchanged by it (the paper's point).
@@ -83,10 +83,17 @@ farc_controller:
       # farc-learning: Lambda, diagonal, one per joint [1/s].
       lambda: [25.0, 25.0]
       # farc-learning: tracking-error adaptation rates lambda_u = lambda_w (Eqs. 29-30).
-      lambda_tracking: 0.5
+      lambda_tracking: 0.02
       # farc-learning: normalized gain gamma [1/s] of the prediction-error update (Eq.
       # L4); gamma dt <= 1.
-      composite_gain: 100.0
+      composite_gain: 50.0
+      # farc-learning: Lambda_I [1/s^2] of the integral action r = ed + Lambda e +
+      # Lambda_I z, z = integral of e (docs/paper-notes.md, L14; default Lambda^2 / 2);
+      # 0 = none.
+      integral_rate: 312.5
+      # farc-learning: bound on each |z_i| [rad s] of the integral action (anti-windup;
+      # z is also held while the torque is limited).
+      integral_limit: 0.01
       # farc-learning: torque scale tau_s [N m] of the normalization (Eq. L4).
       torque_scale: 50.0
       # farc-learning: a prediction error above this [rad/s^2] is an outlier and is not

@@ -5,6 +5,7 @@
 //! descriptions and ranges. Read-only parameters can only be set at start-up
 //! (`--ros-args -p name:=value` or `--params-file`).
 
+use farc_controller::law::IntegralAction;
 use farc_controller::pd::GravityLink;
 use farc_controller::trajectory::{Circle, Elbow, JointHold};
 use farc_controller::{FarcParams, FuzzyConfig, PdParams, Robustness, TrajectoryConfig};
@@ -119,7 +120,7 @@ ros_conventions::declare_parameters! {
     /// the `farc.*` gains are Table 2's with the bounded variant's departures
     /// (`docs/paper-notes.md`); the paper's PD.
     pub struct Params, mod names {
-        controller: String = ("controller", ControllerKind::FarcLearning.as_str().to_string(), "Control law: farc-learning (the default: composite adaptation on the prediction error, W_hat kept positive definite, fuzzy sets over the trajectory's range, beta Lambda = 2000 N m/rad: docs/paper-notes.md, L1-L11; its gains are the learning.* parameters, the farc.* and fuzzy.* ones do not apply), farc (fuzzy adaptive robust with Table 2's gains, bounded by construction; beta Lambda = 25 000 N m/rad chatters at the torque limit after the thread stalls of a machine without real-time scheduling, L11), farc-printed (Eqs. 29-34 exactly as printed, Table 2's epsilon = 0.001, no projections; farc.delta_min, eps_hat_max, theta_max, theta_leakage, freeze_when_saturated and epsilon do not apply) or pd (the paper's PD baseline).")
+        controller: String = ("controller", ControllerKind::FarcLearning.as_str().to_string(), "Control law: farc-learning (the default: composite adaptation on the prediction error, W_hat kept positive definite, fuzzy sets over the trajectory's range, integral action, beta Lambda = 2000 N m/rad: docs/paper-notes.md, L1-L14; its gains are the learning.* parameters, the farc.* and fuzzy.* ones do not apply), farc (fuzzy adaptive robust with Table 2's gains, bounded by construction; beta Lambda = 25 000 N m/rad chatters at the torque limit after the thread stalls of a machine without real-time scheduling, L11), farc-printed (Eqs. 29-34 exactly as printed, Table 2's epsilon = 0.001, no projections; farc.delta_min, eps_hat_max, theta_max, theta_leakage, freeze_when_saturated and epsilon do not apply) or pd (the paper's PD baseline).")
             .constraints("one of: farc-learning, farc, farc-printed, pd");
         gravity_mode: String = (
             "gravity_mode",
@@ -206,6 +207,8 @@ ros_conventions::declare_parameters! {
         learning_lambda: Vec<f64> = ("learning.lambda", vec![law::LEARNING_LAMBDA; 2], "farc-learning: Lambda, diagonal, one per joint [1/s].").float_range(1e-9, BIG, 0.0);
         learning_lambda_tracking: f64 = ("learning.lambda_tracking", law::LEARNING_LAMBDA_TRACKING, "farc-learning: tracking-error adaptation rates lambda_u = lambda_w (Eqs. 29-30).").float_range(0.0, BIG, 0.0);
         learning_composite_gain: f64 = ("learning.composite_gain", law::LEARNING_COMPOSITE_GAIN, "farc-learning: normalized gain gamma [1/s] of the prediction-error update (Eq. L4); gamma dt <= 1.").float_range(0.0, BIG, 0.0);
+        learning_integral_rate: f64 = ("learning.integral_rate", law::LEARNING_INTEGRAL_RATE, "farc-learning: Lambda_I [1/s^2] of the integral action r = ed + Lambda e + Lambda_I z, z = integral of e (docs/paper-notes.md, L14; default Lambda^2 / 2); 0 = none.").float_range(0.0, BIG, 0.0);
+        learning_integral_limit: f64 = ("learning.integral_limit", law::LEARNING_INTEGRAL_LIMIT, "farc-learning: bound on each |z_i| [rad s] of the integral action (anti-windup; z is also held while the torque is limited).").float_range(1e-9, BIG, 0.0);
         learning_torque_scale: f64 = ("learning.torque_scale", law::LEARNING_TORQUE_SCALE, "farc-learning: torque scale tau_s [N m] of the normalization (Eq. L4).").float_range(1e-9, BIG, 0.0);
         learning_outlier_threshold: f64 = ("learning.outlier_threshold", law::LEARNING_OUTLIER_THRESHOLD, "farc-learning: a prediction error above this [rad/s^2] is an outlier and is not learned from (Eq. L3).").float_range(1e-9, BIG, 0.0);
         learning_filter_bandwidth: f64 = ("learning.filter_bandwidth", law::LEARNING_FILTER_BANDWIDTH, "farc-learning: bandwidth a [rad/s] of the filter a/(s+a) of the prediction error (Eq. L1).").float_range(1e-3, 1e4, 0.0).read_only();
@@ -476,6 +479,10 @@ impl Config {
             farc.lambda = per_joint(names::learning_lambda, p.learning_lambda, n)?;
             farc.lambda_u = p.learning_lambda_tracking;
             farc.lambda_w = p.learning_lambda_tracking;
+            farc.integral = (p.learning_integral_rate > 0.0).then_some(IntegralAction {
+                rate: p.learning_integral_rate,
+                limit: p.learning_integral_limit,
+            });
             if let Some(c) = farc.composite.as_mut() {
                 c.gain = p.learning_composite_gain;
                 c.torque_scale = p.learning_torque_scale;
@@ -557,14 +564,29 @@ mod tests {
         let c = Config::from_source(&store(vec![
             (names::learning_beta.into(), V::Double(40.0)),
             (names::learning_lambda_tracking.into(), V::Double(0.1)),
-            (names::learning_composite_gain.into(), V::Double(50.0)),
+            (names::learning_composite_gain.into(), V::Double(30.0)),
+            (names::learning_integral_rate.into(), V::Double(100.0)),
+            (names::learning_integral_limit.into(), V::Double(0.5)),
             (names::farc_beta.into(), V::Double(7.0)),
         ]))
         .unwrap();
         assert_eq!(c.controller, ControllerKind::FarcLearning);
         assert_eq!(c.farc.beta, 40.0);
         assert_eq!((c.farc.lambda_u, c.farc.lambda_w), (0.1, 0.1));
-        assert_eq!(c.farc.composite.as_ref().unwrap().gain, 50.0);
+        assert_eq!(c.farc.composite.as_ref().unwrap().gain, 30.0);
+        assert_eq!(
+            c.farc.integral,
+            Some(IntegralAction {
+                rate: 100.0,
+                limit: 0.5
+            })
+        );
+        let none = Config::from_source(&store(vec![(
+            names::learning_integral_rate.into(),
+            V::Double(0.0),
+        )]))
+        .unwrap();
+        assert_eq!(none.farc.integral, None, "learning.integral_rate 0 = none");
         let farc = Config::from_source(&store(vec![
             (names::controller.into(), s("farc")),
             (names::learning_beta.into(), V::Double(40.0)),
