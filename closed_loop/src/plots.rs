@@ -423,7 +423,7 @@ pub fn base_figure(path: &Path, title: &str, runs: &[(&str, &[Row])]) -> Result<
 /// of `theta_u` and `theta_w`; their largest components; the largest
 /// robust-gain estimate; the fraction of periods at the torque limit; and the RMS relative
 /// prediction error of `U_hat + W_hat tau` (1 = predicts nothing). Missing values are left
-/// out.
+/// out, and a panel that no run has a value for.
 pub fn adaptive_figure(
     path: &Path,
     title: &str,
@@ -468,7 +468,7 @@ pub fn adaptive_figure(
                 .collect(),
         )
     };
-    let panels = vec![
+    let panels: Vec<Panel> = vec![
         one("delta", "delta", |a| a.delta),
         pair(
             "||theta|| (Frobenius)",
@@ -490,6 +490,11 @@ pub fn adaptive_figure(
             |a| a.prediction_error,
         ),
     ];
+    // A quantity no run has (the offline soak has no live prediction error) gets no panel.
+    let panels: Vec<Panel> = panels
+        .into_iter()
+        .filter(|p| p.series.iter().any(|s| !s.points.is_empty()))
+        .collect();
     draw(path, title, &panels, 2, (1400, 1200))
 }
 

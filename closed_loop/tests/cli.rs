@@ -400,3 +400,27 @@ fn help_shows_units_in_plain_brackets() {
     let help = String::from_utf8_lossy(&o.stdout);
     assert!(help.contains("Simulated time [s]"), "{help}");
 }
+
+/// `soak --plot` writes a PNG of the windows' adaptive norms beside the tables, and the
+/// tables are those of the same soak without it.
+#[test]
+fn soak_plot_writes_a_png_and_leaves_the_tables_unchanged() {
+    let out = tmp("soak_plot");
+    let png = out.join("soak.png");
+    let args = ["soak", "--duration", "4", "--window", "2", "--seeds", "1,2"];
+    let plain = bin().args(args).output().unwrap();
+    let plotted = bin().args(args).arg("--plot").arg(&png).output().unwrap();
+    assert!(
+        plotted.status.success(),
+        "{}",
+        String::from_utf8_lossy(&plotted.stderr)
+    );
+    assert_eq!(plotted.stdout, plain.stdout);
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "a PNG file");
+    let stderr = String::from_utf8_lossy(&plotted.stderr);
+    assert!(
+        stderr.contains("wrote") && stderr.contains("soak.png"),
+        "{stderr}"
+    );
+}

@@ -194,6 +194,10 @@ enum Command {
         /// Seeds run at once (default: the available cores; 1 = one after the other).
         #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
         jobs: Option<u16>,
+        /// Also plot every adaptive norm and the time at the limit per window, one line per
+        /// seed, into this PNG.
+        #[arg(long)]
+        plot: Option<PathBuf>,
     },
     /// Every measured case of the reproduction, as a Markdown report.
     Study {
@@ -313,14 +317,16 @@ fn run_case(
     ))
 }
 
-/// One soak run: a Markdown table, one row per window.
+/// One soak run: a Markdown table, one row per window, and the same windows as samples
+/// for a plot (`t` = the window's end).
 fn soak(
     sc: &Scenario,
     spec: &ControllerSpec,
     window: f64,
     limit: f64,
     seed: u64,
-) -> Result<String> {
+) -> Result<(String, Vec<closed_loop::analysis::AdaptiveSample>)> {
+    use closed_loop::analysis::AdaptiveSample;
     use farc_controller::AdaptiveNorms;
     use std::fmt::Write as _;
     struct W {
@@ -347,8 +353,21 @@ fn soak(
     let mut w = fresh();
     let mut start = 0.0;
     let dt = sc.dt();
-    let flush = |w: &W, from: f64, to: f64, out: &mut String| {
+    let mut samples: Vec<AdaptiveSample> = Vec::new();
+    let mut flush = |w: &W, from: f64, to: f64, out: &mut String| {
         let k = w.samples.max(1) as f64;
+        samples.push(AdaptiveSample {
+            t: to,
+            delta: Some(w.peak.delta),
+            theta_u_max: Some(w.peak.theta_u_max),
+            theta_w_max: Some(w.peak.theta_w_max),
+            theta_u_norm: Some(w.peak.theta_u_norm),
+            theta_w_norm: Some(w.peak.theta_w_norm),
+            eps_hat_max: Some(w.peak.eps_hat_max),
+            adaptive_max: None,
+            saturated_fraction: Some(w.saturated as f64 / k),
+            prediction_error: None,
+        });
         let _ = writeln!(
             out,
             "| {from:.0}–{to:.0} | {:.4} | {:.4} | {:.1} | {:.2} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2e} | {:.4} |",
@@ -395,7 +414,7 @@ fn soak(
         s.tau_peak.get(1).copied().unwrap_or(0.0),
         s.adaptive_peak
     );
-    Ok(out)
+    Ok((out, samples))
 }
 
 /// The summary table's header for `n` joints (a joint RMS column per joint).
@@ -616,6 +635,7 @@ fn main() -> Result<()> {
             noise_qd,
             torque_limit,
             jobs,
+            plot,
         } => {
             let schedule = match model {
                 Model::Ground => Schedule::Ground,
@@ -625,7 +645,8 @@ fn main() -> Result<()> {
             };
             let spec = controller.spec(Some(torque_limit));
             let spec = &spec;
-            let tasks: Vec<Task<'_, Result<String>>> = seeds
+            type Soaked = (String, Vec<closed_loop::analysis::AdaptiveSample>);
+            let tasks: Vec<Task<'_, Result<Soaked>>> = seeds
                 .iter()
                 .map(|&seed| {
                     Box::new(move || {
@@ -637,7 +658,7 @@ fn main() -> Result<()> {
                             seed,
                         });
                         soak(&sc, spec, window, torque_limit, seed)
-                    }) as Task<'_, Result<String>>
+                    }) as Task<'_, Result<Soaked>>
                 })
                 .collect();
             let results = run_jobs(jobs.map_or_else(default_threads, usize::from), tasks);
@@ -647,8 +668,27 @@ fn main() -> Result<()> {
                 schedule.name(),
                 duration
             );
-            for r in results {
-                println!("{}", r?);
+            let results = results.into_iter().collect::<Result<Vec<Soaked>>>()?;
+            for (table, _) in &results {
+                println!("{table}");
+            }
+            if let Some(png) = plot {
+                let labels: Vec<String> = seeds.iter().map(|s| format!("seed {s}")).collect();
+                let runs: Vec<(&str, &[closed_loop::analysis::AdaptiveSample])> = labels
+                    .iter()
+                    .zip(&results)
+                    .map(|(l, (_, w))| (l.as_str(), w.as_slice()))
+                    .collect();
+                let title = format!(
+                    "{} — {}, {:.0} s: per {:.0} s window (peaks; delta: its minimum)",
+                    controller.label(),
+                    schedule.name(),
+                    duration,
+                    window
+                );
+                plots::adaptive_figure(&png, &title, &runs)
+                    .with_context(|| format!("writing {}", png.display()))?;
+                eprintln!("wrote {}", png.display());
             }
             Ok(())
         }
