@@ -10,6 +10,9 @@
 //! - [`period`]: one control period (staleness, trajectory time, `dt`, zero-torque fallback,
 //!   monitor cadence) as the node's loops and the offline runner all run it.
 //! - [`defaults`]: the controller node's default parameter values.
+//! - [`node_params`]: the controller node's parameters, declared once (name, type, default,
+//!   range, read-only flag, description), and the typed, validated configuration built
+//!   from them; the node, its parameter file and the README table are generated from it.
 //! - [`Controller`]: either law, stepped by [`period::ControlCore`] through [`period::Law`].
 
 // Index loops mirror the papers' index notation (r_i, tau_cj, theta_w_ij).
@@ -20,6 +23,7 @@ pub mod defaults;
 pub mod error;
 pub mod fuzzy;
 pub mod law;
+pub mod node_params;
 pub mod pd;
 pub mod period;
 pub mod prediction;

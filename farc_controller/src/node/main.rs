@@ -19,7 +19,7 @@
 
 #[cfg(test)]
 mod alloc_test;
-mod config;
+use farc_controller::node_params as config;
 mod control;
 
 use std::sync::Arc;

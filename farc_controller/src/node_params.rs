@@ -5,11 +5,11 @@
 //! descriptions and ranges. Read-only parameters can only be set at start-up
 //! (`--ros-args -p name:=value` or `--params-file`).
 
-use farc_controller::law::IntegralAction;
-use farc_controller::pd::GravityLink;
-use farc_controller::trajectory::{Circle, Elbow, JointHold};
-use farc_controller::{FarcParams, FuzzyConfig, PdParams, Robustness, TrajectoryConfig};
-use farc_controller::{defaults, law};
+use crate::law::IntegralAction;
+use crate::pd::GravityLink;
+use crate::trajectory::{Circle, Elbow, JointHold};
+use crate::{FarcParams, FuzzyConfig, PdParams, Robustness, TrajectoryConfig};
+use crate::{defaults, law};
 use ros_conventions::params::Value as V;
 use ros_conventions::params::{ParamDecl, ParameterStore, Validator};
 
@@ -643,7 +643,7 @@ mod tests {
 
     #[test]
     fn the_pd_gravity_term_uses_the_configured_gravity_and_links() {
-        use farc_controller::{PdController, RefSample};
+        use crate::{PdController, RefSample};
         let tau_at = |overrides: Vec<(String, V)>| {
             let mut o = vec![(names::controller.to_string(), s("pd"))];
             o.extend(overrides);
@@ -733,7 +733,7 @@ mod tests {
 
     #[test]
     fn readme_shows_the_current_parameter_table() {
-        let readme = include_str!("../../../README.md");
+        let readme = include_str!("../../README.md");
         assert!(
             readme.contains(&ros_conventions::params::markdown_table(&declarations())),
             "README's parameter table is stale: paste the output of --parameters-markdown"
