@@ -1,6 +1,6 @@
 //! The plant node's default parameter values that other crates need without the node (the
 //! offline bag writer writes a run with the topics and rates of a live run with these
-//! defaults). The node's declaration table (`src/node/config.rs`) takes its defaults from
+//! defaults). The node's declaration table ([`crate::node_params`]) takes its defaults from
 //! here; nothing else spells these values.
 
 /// `rate_hz`: the joint-state publication rate \[Hz\].

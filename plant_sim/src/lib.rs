@@ -7,11 +7,14 @@
 //!   free-floating (Eq. 5) models.
 //! - [`plant`]: state, mode switch (ground <-> space) and the RK4 integrator.
 //! - [`defaults`]: the plant node's default parameter values.
+//! - [`node_params`]: the plant node's parameters, declared once, and its typed, validated
+//!   configuration (the arm file read through the node's reader, once).
 //! - [`stepper`]: the held torque, command timeout, sub-steps and divergence stop, as the
 //!   plant node and the offline runner step the arm.
 
 pub mod defaults;
 pub mod model;
+pub mod node_params;
 pub mod params;
 pub mod plant;
 pub mod stepper;

@@ -2,7 +2,7 @@
 ``ros2 param`` uses): list, get, describe, valid sets that take effect in the running
 node, and invalid sets that are refused with a reason and change nothing.
 
-Declarations: ``farc_controller/src/node_params.rs`` and ``plant_sim/src/node/config.rs``.
+Declarations: ``farc_controller/src/node_params.rs`` and ``plant_sim/src/node_params.rs``.
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@
 //! and warned about at most once a second; the last valid command stays applied until
 //! `command_timeout`, after which the torque is zero until a valid command comes.
 
-mod config;
+use plant_sim::node_params as config;
 mod sim;
 
 use std::sync::Arc;
@@ -25,7 +25,7 @@ const HELP: &str = "plant_sim: the simulated arm.\nUsage: plant_sim [--ros-args 
 fn main() -> Result<()> {
     ros_node::bootstrap::init_logging();
     // Read once, by the start-up validation; every later build uses that arm.
-    let arm_file = Arc::new(config::ArmFile::default());
+    let arm_file = Arc::new(config::ArmFile::new(|path| std::fs::read_to_string(path)));
     let Start::Run(mut s) = ros_node::bootstrap::start(
         DEFAULT_NAME,
         HELP,

@@ -1,6 +1,10 @@
-//! The plant node's parameters: one declaration table and the typed configuration.
+//! The plant node's parameters: one declaration table (name, type, default, range,
+//! read-only flag, description) and the typed, validated configuration built from it; the
+//! node, its parameter file and the README table are generated from it.
+//!
+//! No I/O here: the arm file is read by the reader the node gives [`ArmFile::new`].
 
-use plant_sim::{ArmParams, Mode, PAPER_CIRCLE_START_Q, PAPER_CIRCLE_START_QD, defaults};
+use crate::{ArmParams, Mode, PAPER_CIRCLE_START_Q, PAPER_CIRCLE_START_QD, defaults};
 use ros_conventions::params::Value as V;
 use ros_conventions::params::{ParamDecl, ParameterStore, Validator};
 use std::sync::{Arc, Mutex};
@@ -132,12 +136,26 @@ fn count(name: &str, v: i64) -> Result<u32, String> {
 /// is the only one the node sees; every later build (a parameter set, the simulation's
 /// reconfiguration after it) uses the arm read then, whatever has become of the file since
 /// (deleted or edited, it neither refuses a `gravity_mode` switch nor changes the model).
-#[derive(Debug, Default)]
 pub struct ArmFile {
+    reader: fn(&str) -> std::io::Result<String>,
     read: Mutex<Option<(String, ArmParams)>>,
 }
 
+impl std::fmt::Debug for ArmFile {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ArmFile").field("read", &self.read).finish()
+    }
+}
+
 impl ArmFile {
+    /// An arm file read through `reader` (the node gives `std::fs::read_to_string`).
+    pub fn new(reader: fn(&str) -> std::io::Result<String>) -> Self {
+        ArmFile {
+            reader,
+            read: Mutex::new(None),
+        }
+    }
+
     /// The arm of `path` (the paper's Table 1 arm for an empty path), read on the first call
     /// for that path; an error (unreadable, invalid) is not remembered.
     pub fn load(&self, path: &str) -> Result<ArmParams, String> {
@@ -150,7 +168,7 @@ impl ArmFile {
         {
             return Ok(arm.clone());
         }
-        let text = std::fs::read_to_string(path).map_err(|e| format!("arm_file '{path}': {e}"))?;
+        let text = (self.reader)(path).map_err(|e| format!("arm_file '{path}': {e}"))?;
         let arm = ArmParams::from_toml_str(&text).map_err(|e| format!("arm_file '{path}': {e}"))?;
         *read = Some((path.to_string(), arm.clone()));
         Ok(arm)
@@ -166,7 +184,7 @@ impl Config {
         arm_file: &ArmFile,
     ) -> Result<Config, String> {
         let p = Params::read(&|name| get(store, changes, name))?;
-        let gravity_mode: Mode = p.gravity_mode.parse().map_err(|_: plant_sim::PlantError| {
+        let gravity_mode: Mode = p.gravity_mode.parse().map_err(|_: crate::PlantError| {
             format!(
                 "gravity_mode must be 'ground' or 'space', got '{}'",
                 p.gravity_mode
@@ -238,10 +256,14 @@ mod tests {
     use super::*;
     use ros_conventions::params::accept_all;
 
+    fn read_file(path: &str) -> std::io::Result<String> {
+        std::fs::read_to_string(path)
+    }
+
     #[test]
     fn defaults_and_rejections() {
         let store = ParameterStore::new(declarations(), vec![], &accept_all()).unwrap();
-        let arm_file = ArmFile::default();
+        let arm_file = ArmFile::new(read_file);
         let c = Config::build(&store, &[], &arm_file).unwrap();
         assert_eq!(c.arm, ArmParams::paper());
         assert_eq!(c.gravity_mode, Mode::Ground);
@@ -269,7 +291,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("plant_sim_arm_{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("arm.toml");
-        let text = include_str!("../../config/paper_arm.toml");
+        let text = include_str!("../config/paper_arm.toml");
         let heavier = text.replacen("mass = 3.0", "mass = 4.5", 1);
         assert_ne!(heavier, text, "the test edits the second link's mass");
         std::fs::write(&path, text).unwrap();
@@ -277,7 +299,7 @@ mod tests {
             names::arm_file.to_string(),
             V::String(path.display().to_string()),
         )];
-        let arm_file = Arc::new(ArmFile::default());
+        let arm_file = Arc::new(ArmFile::new(read_file));
         let store =
             ParameterStore::new(declarations(), overrides, &validator(Arc::clone(&arm_file)))
                 .unwrap();
@@ -292,7 +314,7 @@ mod tests {
             Config::build(&store, &switch, &arm_file).unwrap().arm,
             at_start
         );
-        let fresh = ArmFile::default();
+        let fresh = ArmFile::new(read_file);
         assert_ne!(fresh.load(&path.display().to_string()).unwrap(), at_start);
         let missing = dir.join("missing.toml").display().to_string();
         let err = fresh.load(&missing).unwrap_err();
@@ -316,7 +338,7 @@ mod tests {
 
     #[test]
     fn readme_shows_the_current_parameter_table() {
-        let readme = include_str!("../../../README.md");
+        let readme = include_str!("../../README.md");
         assert!(
             readme.contains(&ros_conventions::params::markdown_table(&declarations())),
             "README's parameter table is stale: paste the output of --parameters-markdown"
