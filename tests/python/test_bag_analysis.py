@@ -194,15 +194,23 @@ def test_live_and_offline_bags_give_the_same_metrics(launch, peer, tmp_path, too
          "--duration", f"{end:.3f}", "--torque-limit", "200", "--csv", tmp_path / "off.csv", "--bag", offline])
     off = analyse(tools, offline, tmp_path)
     assert off["switches"][0][0] == pytest.approx(t_switch, abs=1e-3)
+    # The same with the live loop's transport delay: the fixed-rate timer answers a state
+    # 0.2-1.1 ms after it arrives (README, "Over DDS"), so up to 2 periods of delay.
+    delayed = tmp_path / "offline_delayed"
+    run([tools["farc_offline"], "--quiet", "run", "--model", "switch", "--switch-at", f"{t_switch:.3f}",
+         "--duration", f"{end:.3f}", "--torque-limit", "200", "--delay", "2", "--csv", tmp_path / "off_d.csv",
+         "--bag", delayed])
+    off_d = analyse(tools, delayed, tmp_path)
     report = []
     for mode in ("ground", "space"):
         a, b = phase(live, mode), phase(off, mode)
         report.append(f"{mode}: median live {a['settled']['task_median'] * 1e3:.3f} mm / offline {b['settled']['task_median'] * 1e3:.3f} mm,"
+                      f" (2 ms delay {phase(off_d, mode)['settled']['task_median'] * 1e3:.3f} mm),"
                       f" RMS live {a['settled']['task_rms'] * 1e3:.3f} mm / offline {b['settled']['task_rms'] * 1e3:.3f} mm,"
                       f" peak tau live {a['tau_peak']} offline {b['tau_peak']}; live joint-state gaps: max"
                       f" {rates['/joint_states']['max_gap_s'] * 1e3:.1f} ms at {rates['/joint_states']['max_gap_at_s']:.2f} s")
     # Tolerances. The default law (farc-learning) is still learning in these 4 s phases
-    # (~2.6 mm on the ground, ~2.5 mm in orbit, re-learning gravity after the switch); live
+    # (before L14: ~2.6 mm on the ground, ~2.5 mm in orbit; since: ~0.3 mm); live
     # and offline agreed within 4 % in RMS in 2 idle runs on 2026-12-20 (ground 2.70 / 2.61
     # mm and 2.73 / 2.73 mm, orbit 2.46 / 2.56 and 2.49 / 2.49). Under load the live loop
     # stalls: beside a parallel cargo build (2026-12-20) a 65 ms joint-state gap left the
@@ -213,11 +221,18 @@ def test_live_and_offline_bags_give_the_same_metrics(launch, peer, tmp_path, too
     # stalls in mind: 5x the offline one (a loop that chatters or diverges is 10-100x off).
     # The peaks are only bounded below: the live run needs at least half the offline run's
     # torque; stalls only add to it.
+    # Since L14 (2026-12-22) the law tracks at ~0.3 mm in these phases, and the live loop's
+    # own delay is no longer small beside that (0.48 mm per ms of delay, docs/results.md §5;
+    # live median 0.62 mm against 0.31 mm offline beside a parallel build): the live median
+    # must lie between half the undelayed offline one and 1.5x the one with 2 ms of delay.
     g_live, g_off = phase(live, "ground"), phase(off, "ground")
     s_live, s_off = phase(live, "space"), phase(off, "space")
-    for live_p, off_p in ((g_live, g_off), (s_live, s_off)):
-        assert live_p["settled"]["task_median"] == pytest.approx(off_p["settled"]["task_median"], rel=0.5), report
-        assert live_p["settled"]["task_rms"] <= 5.0 * off_p["settled"]["task_rms"], report
+    for mode, live_p, off_p in (("ground", g_live, g_off), ("space", s_live, s_off)):
+        off_dp = phase(off_d, mode)
+        lo = 0.5 * off_p["settled"]["task_median"]
+        hi = 1.5 * max(off_p["settled"]["task_median"], off_dp["settled"]["task_median"])
+        assert lo <= live_p["settled"]["task_median"] <= hi, report
+        assert live_p["settled"]["task_rms"] <= 5.0 * max(off_p["settled"]["task_rms"], off_dp["settled"]["task_rms"]), report
     for j in range(2):
         assert g_live["tau_peak"][j] >= 0.5 * g_off["tau_peak"][j], report
     print("\n[live vs offline] " + "\n[live vs offline] ".join(report))
