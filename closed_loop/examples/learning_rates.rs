@@ -98,7 +98,7 @@ fn main() -> anyhow::Result<()> {
     } else if ki > 0.0 {
         p.integral = Some(farc_controller::law::IntegralAction {
             rate: ki,
-            limit: get("--zmax", 0.01),
+            limit: get("--zmax", farc_controller::law::LEARNING_INTEGRAL_LIMIT),
         });
     }
     p.alpha = vec![get("--alpha", p.alpha[0]); 2];

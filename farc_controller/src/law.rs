@@ -929,6 +929,12 @@ impl FarcLaw {
                 "the composite adaptation cannot be switched on or off at run time",
             ));
         }
+        // z stays in the (possibly new) box; without the integral action it is forgotten,
+        // so switching it back on starts from z = 0, not from a stale integral.
+        match &params.integral {
+            Some(ia) => self.z.apply(|z| *z = z.clamp(-ia.limit, ia.limit)),
+            None => self.z.fill(0.0),
+        }
         self.params = params;
         Ok(())
     }
@@ -1620,6 +1626,32 @@ mod tests {
             frozen.step(&q, &qd, &r, 1e-3).unwrap();
         }
         assert!(frozen.integral_state().iter().all(|z| *z != 0.0));
+    }
+
+    /// Eq. (L14) at run time: a smaller bound clamps `z` into it at once; switching the
+    /// integral action off forgets `z`, so switching it back on starts from 0.
+    #[test]
+    fn set_params_clamps_z_to_a_new_bound_and_forgets_it_when_the_integral_goes_off() {
+        let p = FarcParams::learning(2);
+        let (q, qd, r) = far(0.001);
+        let mut law = FarcLaw::new(p.clone()).unwrap();
+        for _ in 0..100 {
+            law.step(&q, &qd, &r, 1e-3).unwrap();
+        }
+        let z0 = law.integral_state()[0];
+        assert!(z0.abs() > 5e-5, "{z0}");
+        let mut tighter = p.clone();
+        tighter.integral = Some(IntegralAction {
+            rate: LEARNING_INTEGRAL_RATE,
+            limit: 5e-5,
+        });
+        law.set_params(tighter).unwrap();
+        assert_eq!(law.integral_state()[0], 5e-5_f64.copysign(z0));
+        let mut off = p.clone();
+        off.integral = None;
+        law.set_params(off).unwrap();
+        law.set_params(p).unwrap();
+        assert_eq!(law.integral_state(), &[0.0, 0.0]);
     }
 
     #[test]

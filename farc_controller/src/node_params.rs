@@ -307,12 +307,7 @@ pub struct Overlay<'a> {
 
 impl Source for Overlay<'_> {
     fn get(&self, name: &str) -> Option<V> {
-        self.changes
-            .iter()
-            .rev()
-            .find(|(n, _)| n == name)
-            .map(|(_, v)| v.clone())
-            .or_else(|| self.base.get(name))
+        self.base.get_after(self.changes, name)
     }
 }
 

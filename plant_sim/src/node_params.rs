@@ -118,16 +118,7 @@ pub fn declarations() -> Vec<ParamDecl> {
     Params::declarations()
 }
 
-/// The store with `changes` on top.
-fn get(store: &ParameterStore, changes: &[(String, V)], name: &str) -> Option<V> {
-    changes
-        .iter()
-        .rev()
-        .find(|(n, _)| n == name)
-        .map(|(_, v)| v.clone())
-        .or_else(|| store.get(name))
-}
-
+/// `v` as a count, or an error naming the parameter.
 fn count(name: &str, v: i64) -> Result<u32, String> {
     u32::try_from(v).map_err(|_| format!("parameter '{name}' out of range"))
 }
@@ -183,7 +174,7 @@ impl Config {
         changes: &[(String, V)],
         arm_file: &ArmFile,
     ) -> Result<Config, String> {
-        let p = Params::read(&|name| get(store, changes, name))?;
+        let p = Params::read(&|name| store.get_after(changes, name))?;
         let gravity_mode: Mode = p.gravity_mode.parse().map_err(|_: crate::PlantError| {
             format!(
                 "gravity_mode must be 'ground' or 'space', got '{}'",

@@ -606,6 +606,21 @@ impl ParameterStore {
         lock(&self.values).get(name).cloned()
     }
 
+    /// The value `name` would have once `changes` (a proposed atomic set; a later entry
+    /// for the same name wins) were applied: what a [`Validator`] checks against.
+    pub fn get_after(
+        &self,
+        changes: &[(String, ParameterValue)],
+        name: &str,
+    ) -> Option<ParameterValue> {
+        changes
+            .iter()
+            .rev()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| v.clone())
+            .or_else(|| self.get(name))
+    }
+
     /// All `(name, value)` pairs, sorted by name.
     pub fn values(&self) -> Vec<(String, ParameterValue)> {
         lock(&self.values)
@@ -1339,14 +1354,7 @@ mod tests {
     fn validator_sees_the_whole_atomic_request_and_current_values() {
         // Cross-parameter rule: gain > 100 only in space.
         let v: Validator = Box::new(|store, params| {
-            let after = |name: &str| {
-                params
-                    .iter()
-                    .rev()
-                    .find(|(n, _)| n == name)
-                    .map(|(_, v)| v.clone())
-                    .or_else(|| store.get(name))
-            };
+            let after = |name: &str| store.get_after(params, name);
             match (after("gain"), after("gravity_mode")) {
                 (Some(ParameterValue::Double(g)), Some(ParameterValue::String(m)))
                     if g > 100.0 && m != "space" =>
