@@ -65,7 +65,7 @@ for crate in plant_sim farc_controller ros_conventions; do
     fi
 done
 # Their tests, too, build without any of the tools' or the nodes' heavy dependencies.
-heavy='^(rusqlite|libsqlite3-sys|plotters|image|clap|ros2-client|rustdds|tokio|mio|closed_loop) '
+heavy='^(rusqlite|libsqlite3-sys|plotters|image|clap|ros2-client|rustdds|tokio|mio|closed_loop|farc_tools) '
 deps=$(cargo tree -p plant_sim -p farc_controller -p ros_conventions -e normal,dev --prefix none --no-default-features)
 if grep -Eq "$heavy" <<<"$deps"; then
     echo "FAIL: the pure crates' tests depend on:" >&2
@@ -87,7 +87,7 @@ launch_scripts/setup_python.sh
 
 step "[full] node binaries and bag tools (release, used by the DDS and bag tests)"
 cargo build --release -p plant_sim --bin plant_sim -p farc_controller --bin farc_controller \
-    -p closed_loop --bin farc_offline --bin farc_bag
+    -p farc_tools --bin farc_offline --bin farc_bag
 
 step "[full] Rust tests (workspace, all features), run inside a loopback-only network namespace"
 # Build first (cargo may need the registry), then run offline inside the namespace: some

@@ -12,7 +12,8 @@ use serde::{Deserialize, Serialize};
 use crate::runner::{ComputedTorque, ControllerSpec};
 
 /// The controllers the study compares.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Named {
     /// FARC with Table 2's gains, bounded by construction (eps = 0.1, projections;

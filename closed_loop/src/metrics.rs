@@ -1,6 +1,11 @@
-//! Tracking metrics over a time window, accumulated row by row (no storage needed).
+//! Tracking metrics over a time window, accumulated row by row (no storage needed), and
+//! the two measurements built on them: a run's metrics over several windows
+//! ([`measure`]) and a controller's delay margin ([`delay_margin`]).
 
-use crate::runner::Row;
+use anyhow::Result;
+
+use crate::cases::Named;
+use crate::runner::{ControllerSpec, Row, RunSummary, Scenario, Schedule, run_with};
 
 /// RMS and max errors and peak torques over `[from, to)`.
 #[derive(Debug, Clone, PartialEq)]
@@ -123,4 +128,36 @@ pub fn metrics(rows: &[Row], from: f64, to: f64) -> Metrics {
     let mut acc = MetricsAcc::new(n, from, to);
     rows.iter().for_each(|r| acc.add(r));
     acc.finish()
+}
+
+/// Run and accumulate metrics over several windows.
+pub fn measure(
+    scenario: &Scenario,
+    spec: &ControllerSpec,
+    windows: &[(f64, f64)],
+) -> Result<(RunSummary, Vec<Metrics>)> {
+    let n = scenario.arm.n();
+    let mut accs: Vec<MetricsAcc> = windows
+        .iter()
+        .map(|&(a, b)| MetricsAcc::new(n, a, b))
+        .collect();
+    let summary = run_with(scenario, spec, |r| accs.iter_mut().for_each(|a| a.add(r)))?;
+    Ok((summary, accs.iter().map(MetricsAcc::finish).collect()))
+}
+
+/// Largest whole-period delay (0..=max) a controller survives on a model, with the RMS
+/// task error over [2, 10] s at that delay. "Survives" = no divergence in 10 s and RMS
+/// task error below 10 mm.
+pub fn delay_margin(named: Named, schedule: Schedule, max: usize) -> Result<(Option<usize>, f64)> {
+    let mut best = (None, f64::NAN);
+    for d in 0..=max {
+        let mut sc = Scenario::paper(schedule);
+        sc.delay_periods = d;
+        let (s, m) = measure(&sc, &named.spec(None), &[(2.0, 10.0)])?;
+        if s.diverged.is_some() || m[0].task_rms.is_nan() || m[0].task_rms >= 0.01 {
+            break;
+        }
+        best = (Some(d), m[0].task_rms);
+    }
+    Ok(best)
 }

@@ -882,11 +882,10 @@ impl DecimatedRows {
     }
 }
 
-/// Test rows: built field by field only here.
-#[cfg(test)]
 impl Row {
-    /// A 2-joint row at time `t` \[s\] with every other field zero, on the ground.
-    pub(crate) fn at_rest(t: f64) -> Row {
+    /// A 2-joint row at time `t` \[s\] with every other field zero, on the ground: the
+    /// base of the rows that tests (here and in `farc_tools`) build field by field.
+    pub fn at_rest(t: f64) -> Row {
         Row {
             t,
             q: vec![0.0; 2],

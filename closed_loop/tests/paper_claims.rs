@@ -6,9 +6,8 @@
 //! `docs/results.md` (`farc_offline study`).
 
 use closed_loop::cases::Named;
-use closed_loop::csv::{CsvWriter, header};
-use closed_loop::runner::{ControllerSpec, Noise, Scenario, Schedule, run, run_with};
-use closed_loop::study::{delay_margin, measure};
+use closed_loop::runner::{ControllerSpec, Noise, Scenario, Schedule, run};
+use closed_loop::{delay_margin, measure};
 use farc_controller::trajectory::{JointSinusoid, RefSample, Trajectory};
 use farc_controller::{FarcParams, PdController, PdParams, TrajectoryConfig};
 use plant_sim::{ArmParams, LinkParams};
@@ -220,45 +219,6 @@ fn farc_is_effectively_a_high_gain_pd_and_the_approximator_learns_little() {
             );
         }
     }
-}
-
-/// Claim: the run is deterministic — the same inputs (noise seed included) give a
-/// bit-identical CSV, and another seed gives a different one.
-#[test]
-fn runs_are_bit_identical() {
-    let csv = |seed: u64| {
-        let mut sc = Scenario::paper(Schedule::GroundThenSpace { switch_at: 1.0 });
-        sc.duration = 2.0;
-        sc.noise = Some(Noise {
-            q_std: 1e-4,
-            qd_std: 1e-3,
-            seed,
-        });
-        let mut w = CsvWriter::new(Vec::new(), 2).unwrap();
-        run_with(&sc, &Named::Farc.spec(None), |r| w.write(r).unwrap()).unwrap();
-        w.finish().unwrap()
-    };
-    let (a, b, c) = (csv(7), csv(7), csv(8));
-    assert_eq!(a, b);
-    assert_ne!(a, c);
-    let text = String::from_utf8(a).unwrap();
-    let first = text.lines().next().unwrap();
-    assert_eq!(first, header(2).join(","));
-    for col in [
-        "t",
-        "q_1",
-        "qd_2",
-        "q_ref_1",
-        "qd_ref_2",
-        "tau_1",
-        "ee_x",
-        "ee_ref_y",
-        "base_theta",
-        "mode",
-    ] {
-        assert!(first.split(',').any(|c| c == col), "{col} in header");
-    }
-    assert_eq!(text.lines().count(), 2001);
 }
 
 /// Claim: with a delay of d periods the controller acts on the state measured d periods

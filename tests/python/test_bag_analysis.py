@@ -49,7 +49,7 @@ def tools() -> dict[str, Path]:
         target = Path(os.environ.get("FARC_TARGET_DIR", nodes.REPO / "target"))
         cargo = shutil.which("cargo")
         if cargo is not None:
-            cmd = [cargo, "build", "--quiet", "--release", "-p", "closed_loop"] + [a for t in TOOLS for a in ("--bin", t)]
+            cmd = [cargo, "build", "--quiet", "--release", "-p", "farc_tools"] + [a for t in TOOLS for a in ("--bin", t)]
             proc = subprocess.run(
                 cmd, cwd=nodes.REPO, env=dict(os.environ, CARGO_TARGET_DIR=str(target)), capture_output=True, text=True, timeout=900
             )

@@ -24,7 +24,7 @@
 //!   controller's fixed-rate loop (the wait for its unsynchronized tick is included);
 //!   `state`: `trigger:=state`, a step as soon as a state arrives.
 //! - `rclpy`: the same round trip as `state` between two rclpy nodes (Fast DDS), by
-//!   `tests/python/bench/rclpy_round_trip.py` (needs `source launch_scripts/python_env.sh`).
+//!   `bench/python/rclpy_round_trip.py` (needs `source launch_scripts/python_env.sh`).
 //!
 //! ```text
 //! export CARGO_TARGET_DIR=/work/target-bench
@@ -555,7 +555,8 @@ fn phase_latency(opts: &Opts, trigger: &str) {
 }
 
 fn phase_rclpy(opts: &Opts) {
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("python/bench/rclpy_round_trip.py");
+    let script =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../bench/python/rclpy_round_trip.py");
     let domain = domain_id();
     let out = Command::new("python")
         .arg(&script)

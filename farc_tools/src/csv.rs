@@ -11,7 +11,7 @@
 
 use std::io::{self, Write};
 
-use crate::runner::Row;
+use closed_loop::runner::Row;
 
 /// The header line's column names for `n` joints.
 pub fn header(n: usize) -> Vec<String> {
@@ -186,8 +186,8 @@ mod tests {
     /// limit, so every column moves).
     #[test]
     fn a_runs_csv_parses_back_to_its_rows_exactly() {
-        use crate::cases::Named;
-        use crate::runner::{Noise, Scenario, Schedule, run};
+        use closed_loop::cases::Named;
+        use closed_loop::runner::{Noise, Scenario, Schedule, run};
         let mut sc = Scenario::paper(Schedule::GroundThenSpace { switch_at: 0.5 });
         sc.duration = 1.0;
         sc.noise = Some(Noise {

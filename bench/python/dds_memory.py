@@ -13,7 +13,7 @@ maximum, over the case's last two thirds (after the first third, in which caches
 Run inside the loopback-only namespace, with the Python env and release binaries:
 
     source launch_scripts/python_env.sh
-    tests/netns.sh python tests/python/bench/dds_memory.py --seconds 120
+    tests/netns.sh python bench/python/dds_memory.py --seconds 120
 
 Cases (``--cases``, comma-separated): ``none`` (an rclpy node, no subscription),
 ``diag_reliable``, ``diag_best_effort`` (``/diagnostics``), ``commands_reliable``,
@@ -40,7 +40,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests" / "python"))
 from nodes import COMMANDS, DIAGNOSTICS, JOINT_STATES  # noqa: E402  (the tests' topic names)
 

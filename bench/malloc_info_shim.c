@@ -5,8 +5,8 @@
  * the CLOCK_MONOTONIC time. Only programs named in $MALLOC_INFO_PROGS (comma-separated,
  * e.g. "farc_controller,plant_sim") are sampled; everything else it is preloaded into is left
  * alone. gdb cannot call malloc_info in a live process on this VM (the inferior call aborts
- * it), hence this. Build and use (tests/bench/malloc_arenas.py reads the files):
- *   gcc -O2 -shared -fPIC -o /tmp/malloc_info_shim.so tests/bench/malloc_info_shim.c -lpthread
+ * it), hence this. Build and use (bench/malloc_arenas.py reads the files):
+ *   gcc -O2 -shared -fPIC -o /tmp/malloc_info_shim.so bench/malloc_info_shim.c -lpthread
  *   LD_PRELOAD=/tmp/malloc_info_shim.so MALLOC_INFO_DIR=/tmp/mi MALLOC_INFO_PROGS=plant_sim,farc_controller ...
  * The sampling thread gets a malloc arena of its own (fopen allocates), so it does not show
  * in the main arena's figures.

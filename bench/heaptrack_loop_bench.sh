@@ -3,9 +3,9 @@
 # farc_controller and loop_bench's own ros2-client participant, 1 kHz), with farc_controller
 # run under heaptrack. Two runs, each in its own loopback namespace (tests/netns.sh), side by
 # side; the controller is SIGKILLed after $1 and $2 seconds, so heaptrack's "leaked" list is
-# the live heap at the kill. Then the two are compared per site (tests/bench/heaptrack_cmp.py).
+# the live heap at the kill. Then the two are compared per site (bench/heaptrack_cmp.py).
 #
-#   tests/bench/heaptrack_loop_bench.sh 300 1200
+#   bench/heaptrack_loop_bench.sh 300 1200
 #
 # Binaries from $FARC_BIN_DIR (default target/release: plant_sim, farc_controller,
 # loop_bench); output in ${OUT:-/tmp/heaptrack_loop_bench}. heaptrack_growth.sh is the same

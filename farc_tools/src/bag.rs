@@ -33,7 +33,7 @@ use msgs::{
 use plant_sim::Mode;
 use rosbag2::{BagError, BagMetadata, McapBagWriter, QosProfile, TopicId};
 
-use crate::runner::{Row, Scenario};
+use closed_loop::runner::{Row, Scenario};
 
 // The nodes' defaults, from their libraries (`farc_controller::defaults`,
 // `plant_sim::defaults`), where the nodes' declaration tables take them from.

@@ -1,14 +1,14 @@
 """Live heap over time in one heaptrack recording: the floor (minimum) of heaptrack's
 heap-consumption snapshots in each window, and the Theil-Sen slope of those floors.
 
-    python3 tests/bench/heaptrack_live.py FILE.zst [--from S] [--window S]
+    python3 bench/heaptrack_live.py FILE.zst [--from S] [--window S]
 
 heaptrack_print writes its massif-format snapshots (one per change of the live total,
 throttled) to a temporary file; a snapshot's `mem_heap_B` is the bytes live at that
 instant, as requested from malloc (no allocator overhead, no chunks cached by glibc). The
 256 KiB receive chunks of RustDDS come and go, which lifts single snapshots; the floor is
 what stays. Used for the soak setup's controller in docs/benchmarks/2026-12-17-memory-settled.md
-(tests/bench/heaptrack_loop_bench.sh)."""
+(bench/heaptrack_loop_bench.sh)."""
 import argparse
 import os
 import subprocess

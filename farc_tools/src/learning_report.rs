@@ -11,9 +11,11 @@ use std::thread;
 use anyhow::Result;
 use farc_controller::{FarcParams, PdParams};
 
-use crate::cases::{DisturbanceCase, Named, figure_eight, waypoints};
-use crate::metrics::{Metrics, MetricsAcc};
-use crate::runner::{ControllerSpec, Disturbance, Noise, RunSummary, Scenario, Schedule, run_with};
+use closed_loop::cases::{DisturbanceCase, Named, figure_eight, waypoints};
+use closed_loop::metrics::{Metrics, MetricsAcc};
+use closed_loop::runner::{
+    ControllerSpec, Disturbance, Noise, RunSummary, Scenario, Schedule, run_with,
+};
 
 const LIMIT: f64 = 200.0;
 
@@ -390,7 +392,7 @@ fn transfer_jobs() -> Vec<Job> {
                     "../../plant_sim/config/three_link_arm.toml"
                 ))
                 .expect("the example arm file parses");
-                sc.trajectory = crate::cases::trajectory_for(3);
+                sc.trajectory = closed_loop::cases::trajectory_for(3);
                 sc.initial_error = vec![0.0; 3];
             }),
         ),
@@ -445,7 +447,7 @@ pub fn report() -> Result<String> {
     let _ = writeln!(
         out,
         "# The learning variant `farc-learning`: measured\n\n\
-         Produced by `cargo run --release -p closed_loop --bin farc_offline -- learning --out docs/learning.md` \
+         Produced by `cargo run --release -p farc_tools --bin farc_offline -- learning --out docs/learning.md` \
          (deterministic; cases run on all cores). Design and stability argument: `docs/paper-notes.md`, \
          \"The learning variant\" (Eqs. L1–L14). Tests: `closed_loop/tests/learning.rs`.\n\n\
          Parameters (`FarcParams::learning_for`): β = {}, Λ = {}, α = {}, ε = {:e}; composite gain γ = {} 1/s, \

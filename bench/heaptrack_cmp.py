@@ -1,4 +1,4 @@
-"""Live heap at SIGKILL per allocation site in two heaptrack files (tests/bench/heaptrack_growth.sh): the
+"""Live heap at SIGKILL per allocation site in two heaptrack files (bench/heaptrack_growth.sh): the
 sites whose live bytes grew from the first to the second, largest first."""
 import re, subprocess, sys
 def sites(f):

@@ -5,7 +5,7 @@ t >= --from and <= --to seconds, with first, last and largest value. A slope ove
 samples is what a sawtooth (RustDDS frees in batches) cannot bend much; the difference of
 two end points can.
 
-    python3 tests/bench/memory_slopes.py OUTPUT_OF_LOOP_BENCH [--from 600] [--to 2400]
+    python3 bench/memory_slopes.py OUTPUT_OF_LOOP_BENCH [--from 600] [--to 2400]
 """
 
 from __future__ import annotations

@@ -16,15 +16,15 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
-use closed_loop::bag::BagRecorder;
 use closed_loop::cases::Named;
-use closed_loop::csv::CsvWriter;
-use closed_loop::plots;
 use closed_loop::runner::{
     ControllerSpec, DecimatedRows, Noise, Row, RunSummary, Scenario, Schedule, run_with,
 };
-use closed_loop::study::{Task, default_threads, run_jobs};
 use closed_loop::{Metrics, MetricsAcc};
+use farc_tools::bag::BagRecorder;
+use farc_tools::csv::CsvWriter;
+use farc_tools::plots;
+use farc_tools::study::{Task, default_threads, run_jobs};
 use indicatif::{ProgressBar, ProgressStyle};
 use plant_sim::ArmParams;
 
@@ -325,9 +325,9 @@ fn soak(
     window: f64,
     limit: f64,
     seed: u64,
-) -> Result<(String, Vec<closed_loop::analysis::AdaptiveSample>)> {
-    use closed_loop::analysis::AdaptiveSample;
+) -> Result<(String, Vec<farc_tools::analysis::AdaptiveSample>)> {
     use farc_controller::AdaptiveNorms;
+    use farc_tools::analysis::AdaptiveSample;
     use std::fmt::Write as _;
     struct W {
         task_sq: f64,
@@ -532,12 +532,12 @@ fn main() -> Result<()> {
     match cli.command {
         Command::Paper { out } => paper(&out, cli.quiet),
         Command::Learning { out, figure } => {
-            closed_loop::learning_report::figure(&figure)
+            farc_tools::learning_report::figure(&figure)
                 .with_context(|| format!("the figure {}", figure.display()))?;
             eprintln!("wrote {}", figure.display());
-            let report = closed_loop::learning_report::report()?;
+            let report = farc_tools::learning_report::report()?;
             let old = std::fs::read_to_string(&out).unwrap_or_default();
-            let text = closed_loop::study::keep_marked_sections(report, &old);
+            let text = farc_tools::study::keep_marked_sections(report, &old);
             std::fs::write(&out, text).with_context(|| format!("writing {}", out.display()))?;
             eprintln!("wrote {}", out.display());
             Ok(())
@@ -645,7 +645,7 @@ fn main() -> Result<()> {
             };
             let spec = controller.spec(Some(torque_limit));
             let spec = &spec;
-            type Soaked = (String, Vec<closed_loop::analysis::AdaptiveSample>);
+            type Soaked = (String, Vec<farc_tools::analysis::AdaptiveSample>);
             let tasks: Vec<Task<'_, Result<Soaked>>> = seeds
                 .iter()
                 .map(|&seed| {
@@ -674,7 +674,7 @@ fn main() -> Result<()> {
             }
             if let Some(png) = plot {
                 let labels: Vec<String> = seeds.iter().map(|s| format!("seed {s}")).collect();
-                let runs: Vec<(&str, &[closed_loop::analysis::AdaptiveSample])> = labels
+                let runs: Vec<(&str, &[farc_tools::analysis::AdaptiveSample])> = labels
                     .iter()
                     .zip(&results)
                     .map(|(l, (_, w))| (l.as_str(), w.as_slice()))
@@ -694,7 +694,7 @@ fn main() -> Result<()> {
         }
         Command::Study { out, long, jobs } => {
             let threads = jobs.map_or_else(default_threads, usize::from);
-            let mut report = closed_loop::study::report_with_threads(long, threads)?;
+            let mut report = farc_tools::study::report_with_threads(long, threads)?;
             if let Some(dir) = out.parent() {
                 std::fs::create_dir_all(dir)
                     .with_context(|| format!("creating {}", dir.display()))?;
@@ -702,7 +702,7 @@ fn main() -> Result<()> {
             // Sections measured by other commands (long soaks) follow the marker and are
             // kept as they are.
             if let Ok(old) = std::fs::read_to_string(&out) {
-                report = closed_loop::study::keep_marked_sections(report, &old);
+                report = farc_tools::study::keep_marked_sections(report, &old);
             }
             std::fs::write(&out, report).with_context(|| format!("writing {}", out.display()))?;
             eprintln!("wrote {}", out.display());

@@ -5,11 +5,11 @@
 use std::path::PathBuf;
 use std::process::Command;
 
-use closed_loop::analysis::{AnalysisError, Options, analyse};
-use closed_loop::bag::{BagRecorder, MONITOR_EVERY};
 use closed_loop::cases::Named;
 use closed_loop::runner::{Row, Scenario, Schedule, run};
 use closed_loop::{MetricsAcc, metrics};
+use farc_tools::analysis::{AnalysisError, Options, analyse};
+use farc_tools::bag::{BagRecorder, MONITOR_EVERY};
 use msgs::{Float64MultiArray, Header, JointState, Time};
 use rosbag2::{McapBagWriter, QosProfile};
 

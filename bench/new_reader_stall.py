@@ -13,7 +13,7 @@ Run inside the test namespace (``tests/netns.sh``), with ``source
 launch_scripts/python_env.sh``; ``FARC_PLANT_BIN``/``FARC_CONTROLLER_BIN`` select the
 binaries (default ``target/release``):
 
-    tests/netns.sh python tests/bench/new_reader_stall.py --warmup 300 --readers 5
+    tests/netns.sh python bench/new_reader_stall.py --warmup 300 --readers 5
 """
 
 from __future__ import annotations

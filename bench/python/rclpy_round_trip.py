@@ -15,7 +15,7 @@ depth 1. Not a pytest test (no `test_` prefix); run inside the loopback-only nam
 
     source launch_scripts/python_env.sh
     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=77 tests/netns.sh \\
-        python tests/python/bench/rclpy_round_trip.py both --seconds 60
+        python bench/python/rclpy_round_trip.py both --seconds 60
 
 `both` starts `pong` as a second process and runs `ping`; the result is one JSON line.
 """

@@ -2,7 +2,7 @@
 # Which mappings grow: Rss of every mapping of both nodes (1 kHz, defaults) every 60 s for
 # MINUTES (default 8), then, per node, the mappings whose Rss changed between minute FROM
 # (default 1) and the end, and the VmRSS split (RssAnon / RssFile) at each sample.
-# Run it inside the loopback-only namespace: tests/netns.sh tests/bench/smaps_growth.sh [MINUTES [FROM]]
+# Run it inside the loopback-only namespace: tests/netns.sh bench/smaps_growth.sh [MINUTES [FROM]]
 # (binaries from $FARC_BIN_DIR, default target/release: build them first).
 set -u
 MINUTES=${1:-8}

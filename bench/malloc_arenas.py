@@ -1,6 +1,6 @@
-"""Per-arena heap over time from tests/bench/malloc_info_shim.c's files.
+"""Per-arena heap over time from bench/malloc_info_shim.c's files.
 
-    python3 tests/bench/malloc_arenas.py DIR/farc_controller-123.xml [--from S] [--to S]
+    python3 bench/malloc_arenas.py DIR/farc_controller-123.xml [--from S] [--to S]
 
 For each arena ("heap nr", 0 = the main, brk arena) and for the mmapped blocks: bytes in use
 (the arena's system bytes less its free chunks, fast and rest) at the first sample at or after

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Which allocation sites grow: heaptrack farc_controller (next to plant_sim, 1 kHz, defaults)
 # twice, killed with SIGKILL after $1 and $2 seconds, so that heaptrack's "leaked" list is the
-# live heap at the kill; then compare the two per site (tests/bench/heaptrack_cmp.py).
-# Run inside the loopback-only namespace: tests/netns.sh tests/bench/heaptrack_growth.sh 150 450
+# live heap at the kill; then compare the two per site (bench/heaptrack_cmp.py).
+# Run inside the loopback-only namespace: tests/netns.sh bench/heaptrack_growth.sh 150 450
 # (binaries from $FARC_BIN_DIR, default target/release; output in ${OUT:-/tmp/heaptrack_growth}).
 set -u
 B=${FARC_BIN_DIR:-target/release}

@@ -48,8 +48,8 @@ use serde::Serialize;
 
 use farc_controller::AdaptiveNorms;
 
-use crate::metrics::{Metrics, MetricsAcc};
-use crate::runner::Row;
+use closed_loop::metrics::{Metrics, MetricsAcc};
+use closed_loop::runner::Row;
 
 /// What the analysis needs to know besides the bag.
 #[derive(Debug, Clone)]
@@ -1063,7 +1063,7 @@ mod tests {
             })
             .collect();
         assert_eq!(task_median(&rows, 0.0, 1.0), 1e-3);
-        let rms = crate::metrics::metrics(&rows, 0.0, 1.0).task_rms;
+        let rms = closed_loop::metrics::metrics(&rows, 0.0, 1.0).task_rms;
         assert!(rms > 10.0 * 1e-3, "{rms}");
         // Half-open windows, as MetricsAcc's; even counts take the mean of the middle two.
         assert_eq!(task_median(&rows, 0.40, 0.42), 0.05);

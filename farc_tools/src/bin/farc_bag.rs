@@ -13,8 +13,8 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
-use closed_loop::analysis::{Options, analyse};
-use closed_loop::plots;
+use farc_tools::analysis::{Options, analyse};
+use farc_tools::plots;
 use plant_sim::ArmParams;
 use rosbag2::Bag;
 

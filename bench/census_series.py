@@ -1,7 +1,7 @@
 """Per-topic RustDDS cache census over time, from the CENSUS lines that a build with
-tests/bench/dds_cache_census.patch prints (CENSUS_EVERY_S=60) into each node's log.
+bench/dds_cache_census.patch prints (CENSUS_EVERY_S=60) into each node's log.
 
-    python3 tests/bench/census_series.py LOG [LOG...] [--every-min 5]
+    python3 bench/census_series.py LOG [LOG...] [--every-min 5]
 
 For each log (one process): for every topic cache whose sample count or payload bytes ever
 changed after the first minute, the count and bytes at every `--every-min` minutes, then the

@@ -6,9 +6,9 @@ use std::fmt::Write as _;
 use anyhow::Result;
 use farc_controller::{FarcParams, TrajectoryConfig};
 
-use crate::cases::{DisturbanceCase, Named};
-use crate::metrics::{Metrics, MetricsAcc};
-use crate::runner::{ControllerSpec, Noise, RunSummary, Scenario, Schedule, run_with};
+use closed_loop::cases::{DisturbanceCase, Named};
+use closed_loop::metrics::{Metrics, delay_margin, measure};
+use closed_loop::runner::{ControllerSpec, Noise, RunSummary, Scenario, Schedule};
 
 /// In the study's output file, everything from this line on is kept when the study is
 /// rerun (sections measured by other commands, each with its command).
@@ -23,21 +23,6 @@ pub fn keep_marked_sections(mut report: String, old: &str) -> String {
         report.push_str(&old[i..]);
     }
     report
-}
-
-/// Run and accumulate metrics over several windows.
-pub fn measure(
-    scenario: &Scenario,
-    spec: &ControllerSpec,
-    windows: &[(f64, f64)],
-) -> Result<(RunSummary, Vec<Metrics>)> {
-    let n = scenario.arm.n();
-    let mut accs: Vec<MetricsAcc> = windows
-        .iter()
-        .map(|&(a, b)| MetricsAcc::new(n, a, b))
-        .collect();
-    let summary = run_with(scenario, spec, |r| accs.iter_mut().for_each(|a| a.add(r)))?;
-    Ok((summary, accs.iter().map(MetricsAcc::finish).collect()))
 }
 
 fn mm(v: f64) -> String {
@@ -71,23 +56,6 @@ fn row(out: &mut String, label: &str, s: &RunSummary, m: &Metrics) {
 }
 
 const HEADER: &str = "| case | task RMS (mm) | task max (mm) | q1 RMS (mrad) | q2 RMS (mrad) | joint max (mrad) | peak τ1 / τ2 (N·m) | run |\n|---|---|---|---|---|---|---|---|";
-
-/// Largest whole-period delay (0..=max) a controller survives on a model, with the RMS
-/// task error over [2, 10] s at that delay. "Survives" = no divergence in 10 s and RMS
-/// task error below 10 mm.
-pub fn delay_margin(named: Named, schedule: Schedule, max: usize) -> Result<(Option<usize>, f64)> {
-    let mut best = (None, f64::NAN);
-    for d in 0..=max {
-        let mut sc = Scenario::paper(schedule);
-        sc.delay_periods = d;
-        let (s, m) = measure(&sc, &named.spec(None), &[(2.0, 10.0)])?;
-        if s.diverged.is_some() || m[0].task_rms.is_nan() || m[0].task_rms >= 0.01 {
-            break;
-        }
-        best = (Some(d), m[0].task_rms);
-    }
-    Ok(best)
-}
 
 /// A report in the order it is read: fixed text and jobs that compute their text, run by
 /// [`Plan::run`] on several threads. Each job is independent and deterministic, and the
@@ -225,7 +193,7 @@ pub fn plan(long_s: f64) -> Plan<'static> {
     let mut p = Plan::new();
     p.line("# Results: the paper's simulation, reproduced and tested\n");
     p.line(
-        "Produced by `cargo run --release -p closed_loop --bin farc_offline -- study --out docs/results.md` \
+        "Produced by `cargo run --release -p farc_tools --bin farc_offline -- study --out docs/results.md` \
          (deterministic: rerunning gives the same numbers). Arm: Table 1; trajectory: Table 2 circle; \
          1 kHz control with zero-order hold, RK4 at 1 ms; metrics over t ∈ [2, 10] s unless stated. \
          Controllers: **FARC (bounded)** = Table 2 with ε = 0.1, bounded by construction (box projections, \
@@ -675,7 +643,10 @@ fn transfer_section(p: &mut Plan<'_>) {
          | trajectory — model | FARC (bounded) | peak τ1 / τ2 (N·m) | FARC (as printed) | PD kp=25000 kd=500 | PD + gravity (paper) | Computed torque (true model) |\n\
          |---|---|---|---|---|---|---|",
     );
-    let (eight, waypoints) = (crate::cases::figure_eight(), crate::cases::waypoints());
+    let (eight, waypoints) = (
+        closed_loop::cases::figure_eight(),
+        closed_loop::cases::waypoints(),
+    );
     for (name, tr) in [("figure-eight", eight), ("waypoints", waypoints)] {
         for sched in [Schedule::Ground, Schedule::Space] {
             let tr = tr.clone();
@@ -916,7 +887,7 @@ fn recovery_section(p: &mut Plan<'_>) {
 
 /// One row of section 8.
 fn recovery_row(named: Named, sched: Schedule, what: DisturbanceCase) -> Result<String> {
-    use crate::runner::{Row, run_with};
+    use closed_loop::runner::{Row, run_with};
     struct W {
         from: f64,
         to: f64,

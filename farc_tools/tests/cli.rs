@@ -165,8 +165,8 @@ fn soak_prints_a_window_table_per_seed() {
 #[test]
 fn streamed_run_csv_is_byte_identical_to_writing_the_collected_rows() {
     use closed_loop::cases::Named;
-    use closed_loop::csv::CsvWriter;
     use closed_loop::runner::{Noise, Scenario, Schedule, run};
+    use farc_tools::csv::CsvWriter;
     let out = tmp("streamed");
     let csv = out.join("s.csv");
     let o = bin()

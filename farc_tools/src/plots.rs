@@ -9,7 +9,7 @@ use anyhow::{Context, Result};
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
-use crate::runner::Row;
+use closed_loop::runner::Row;
 
 const FONT: &str = "sans-serif";
 
