@@ -10,6 +10,8 @@
 //! - [`period`]: one control period (staleness, trajectory time, `dt`, zero-torque fallback,
 //!   monitor cadence) as the node's loops and the offline runner all run it.
 //! - [`defaults`]: the controller node's default parameter values.
+//! - [`diagnostics`]: the controller's `/diagnostics` keys as one typed struct, written by
+//!   the node and read by the bench, `farc_bag` and the tests.
 //! - [`node_params`]: the controller node's parameters, declared once (name, type, default,
 //!   range, read-only flag, description), and the typed, validated configuration built
 //!   from them; the node, its parameter file and the README table are generated from it.
@@ -20,6 +22,7 @@
 
 pub mod composite;
 pub mod defaults;
+pub mod diagnostics;
 pub mod error;
 pub mod fuzzy;
 pub mod law;

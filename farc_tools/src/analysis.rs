@@ -47,6 +47,7 @@ use rosbag2::{Bag, BagError};
 use serde::Serialize;
 
 use farc_controller::AdaptiveNorms;
+use farc_controller::diagnostics::PartialControlDiagnostics;
 
 use closed_loop::metrics::{Metrics, MetricsAcc};
 use closed_loop::runner::Row;
@@ -229,52 +230,31 @@ pub struct AdaptiveSample {
 }
 
 impl AdaptiveSample {
-    /// The diagnostics keys of each field (as the controller node names them).
-    pub const KEYS: [&'static str; 9] = [
-        "farc_delta",
-        "farc_theta_u_max",
-        "farc_theta_w_max",
-        "farc_theta_u_norm",
-        "farc_theta_w_norm",
-        "farc_eps_hat_max",
-        "farc_adaptive_max",
-        "saturated_fraction",
-        "prediction_error_rel_rms",
-    ];
-
-    /// From a status's key-values; `None` if it is not a controller's (no `farc_delta`).
+    /// From a status's key-values (`farc_controller::diagnostics`, read leniently: older
+    /// nodes and the offline recorder write only some keys); `None` if it is not a
+    /// controller's (no readable `farc_delta`). Non-finite values read as absent.
     fn from_status(t: f64, status: &msgs::DiagnosticStatus) -> Option<Self> {
-        let get = |key: &str| {
-            status
-                .values
-                .iter()
-                .find(|kv| kv.key == key)
-                .and_then(|kv| kv.value.parse::<f64>().ok())
-                .filter(|v| v.is_finite())
-        };
-        status
-            .values
-            .iter()
-            .any(|kv| kv.key == "farc_delta")
-            .then(|| {
-                let [d, tum, twm, tun, twn, eps, amax, sat, pred] = Self::KEYS.map(get);
-                AdaptiveSample {
-                    t,
-                    delta: d,
-                    theta_u_max: tum,
-                    theta_w_max: twm,
-                    theta_u_norm: tun,
-                    theta_w_norm: twn,
-                    eps_hat_max: eps,
-                    adaptive_max: amax,
-                    saturated_fraction: sat,
-                    prediction_error: pred,
-                }
-            })
+        let p = controller_keys(std::slice::from_ref(status));
+        let finite = |v: Option<f64>| v.filter(|v| v.is_finite());
+        p.farc_delta.is_some().then(|| AdaptiveSample {
+            t,
+            delta: finite(p.farc_delta),
+            theta_u_max: finite(p.farc_theta_u_max),
+            theta_w_max: finite(p.farc_theta_w_max),
+            theta_u_norm: finite(p.farc_theta_u_norm),
+            theta_w_norm: finite(p.farc_theta_w_norm),
+            eps_hat_max: finite(p.farc_eps_hat_max),
+            adaptive_max: finite(p.farc_adaptive_max),
+            saturated_fraction: finite(p.saturated_fraction),
+            prediction_error: finite(p.prediction_error_rel_rms.flatten()),
+        })
     }
 
-    /// The fields as (name, value), in the order of [`AdaptiveSample::KEYS`].
-    pub fn fields(&self) -> [(&'static str, Option<f64>); 9] {
+    /// The number of [`AdaptiveSample::fields`].
+    pub const FIELDS: usize = 9;
+
+    /// The fields as (name, value), in a fixed order.
+    pub fn fields(&self) -> [(&'static str, Option<f64>); Self::FIELDS] {
         [
             ("delta", self.delta),
             ("theta_u_max", self.theta_u_max),
@@ -495,16 +475,6 @@ fn pick(values: &[f64], order: &[usize]) -> Option<Vec<f64>> {
     order.iter().map(|&i| values.get(i).copied()).collect()
 }
 
-fn fk(arm: &ArmParams, q: &[f64]) -> [f64; 2] {
-    let (mut x, mut y, mut phi) = (0.0, 0.0, 0.0);
-    for (l, qi) in arm.links.iter().zip(q) {
-        phi += qi;
-        x += l.length() * phi.cos();
-        y += l.length() * phi.sin();
-    }
-    [x, y]
-}
-
 fn topic_stats(bag: &Bag, d: &Decoded, t0: u64) -> Vec<TopicStats> {
     let mut out: Vec<TopicStats> = bag
         .topics()
@@ -586,6 +556,9 @@ pub fn analyse(path: &Path, opts: &Options) -> Result<Report, AnalysisError> {
             ),
         });
     }
+
+    // The end effector from the joint angles, as the plant computes it.
+    let model = plant_sim::ArmModel::new(opts.arm.clone());
 
     let t0 = match d.state_offset_ns {
         Some(off) => off.max(0) as u64,
@@ -693,20 +666,14 @@ pub fn analyse(path: &Path, opts: &Options) -> Result<Report, AnalysisError> {
             let th = 2.0 * p.orientation.z.atan2(p.orientation.w);
             [p.position.x, p.position.y, th]
         });
-        let farc = |key: &str| {
-            latest(&d.diagnostics, e.log_ns)
-                .into_iter()
-                .flat_map(|x| x.status.iter())
-                .flat_map(|s| s.values.iter())
-                .find(|kv| kv.key == key)
-                .and_then(|kv| kv.value.parse::<f64>().ok())
-                .unwrap_or(0.0)
-        };
+        let p = latest(&d.diagnostics, e.log_ns)
+            .map_or_else(Default::default, |x| controller_keys(&x.status));
+        let farc = |v: Option<f64>| v.unwrap_or(0.0);
         let t = rel(e.log_ns);
         rows.push(Row {
             t,
-            ee: fk(&opts.arm, &q),
-            ee_ref: fk(&opts.arm, &q_ref),
+            ee: model.end_effector_in_base(&q),
+            ee_ref: model.end_effector_in_base(&q_ref),
             q,
             qd,
             q_ref,
@@ -714,16 +681,16 @@ pub fn analyse(path: &Path, opts: &Options) -> Result<Report, AnalysisError> {
             tau,
             base,
             mode: mode_at(t),
-            delta: farc("farc_delta"),
+            delta: farc(p.farc_delta),
             s: 0.0,
-            adaptive_max: farc("farc_adaptive_max"),
+            adaptive_max: farc(p.farc_adaptive_max),
             adaptive: AdaptiveNorms {
-                theta_u_max: farc("farc_theta_u_max"),
-                theta_w_max: farc("farc_theta_w_max"),
-                theta_u_norm: farc("farc_theta_u_norm"),
-                theta_w_norm: farc("farc_theta_w_norm"),
-                eps_hat_max: farc("farc_eps_hat_max"),
-                delta: farc("farc_delta"),
+                theta_u_max: farc(p.farc_theta_u_max),
+                theta_w_max: farc(p.farc_theta_w_max),
+                theta_u_norm: farc(p.farc_theta_u_norm),
+                theta_w_norm: farc(p.farc_theta_w_norm),
+                eps_hat_max: farc(p.farc_eps_hat_max),
+                delta: farc(p.farc_delta),
             },
             analysis: None,
         });
@@ -802,6 +769,16 @@ pub fn analyse(path: &Path, opts: &Options) -> Result<Report, AnalysisError> {
             .collect(),
         rows,
     })
+}
+
+/// The controller's diagnostics keys among `statuses`' values, as far as they hold them.
+fn controller_keys(statuses: &[msgs::DiagnosticStatus]) -> PartialControlDiagnostics {
+    PartialControlDiagnostics::from_key_values(
+        statuses
+            .iter()
+            .flat_map(|s| s.values.iter())
+            .map(|kv| (kv.key.as_str(), kv.value.as_str())),
+    )
 }
 
 fn log_warn(s: &str) {
@@ -901,7 +878,7 @@ impl Report {
             );
             let _ = writeln!(o, "| value | first | min | max | last |");
             let _ = writeln!(o, "|---|---|---|---|---|");
-            for k in 0..AdaptiveSample::KEYS.len() {
+            for k in 0..AdaptiveSample::FIELDS {
                 let vals: Vec<f64> = self
                     .adaptive
                     .iter()

@@ -34,6 +34,7 @@ use plant_sim::Mode;
 use rosbag2::{BagError, BagMetadata, McapBagWriter, QosProfile, TopicId};
 
 use closed_loop::runner::{Row, Scenario};
+use farc_controller::diagnostics::PartialControlDiagnostics;
 
 // The nodes' defaults, from their libraries (`farc_controller::defaults`,
 // `plant_sim::defaults`), where the nodes' declaration tables take them from.
@@ -234,10 +235,15 @@ impl BagRecorder {
                 "offline run",
             );
             control.hardware_id = "farc_offline".into();
-            control.values = vec![
-                KeyValue::new("farc_delta", format!("{:.6}", row.delta)),
-                KeyValue::new("farc_adaptive_max", format!("{:.6}", row.adaptive_max)),
-            ];
+            control.values = PartialControlDiagnostics {
+                farc_delta: Some(row.delta),
+                farc_adaptive_max: Some(row.adaptive_max),
+                ..Default::default()
+            }
+            .to_key_values()
+            .into_iter()
+            .map(|(k, v)| KeyValue::new(k, v))
+            .collect();
             let diag = DiagnosticArray {
                 header: header(""),
                 status: vec![plant, control],

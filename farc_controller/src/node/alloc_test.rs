@@ -93,7 +93,7 @@ fn one_loop_iteration_allocates_nothing_on_our_side() {
     let diag = std::thread::spawn(move || {
         let mut n = 0u32;
         while let Ok(snap) = diag_rx.recv() {
-            let _ = diagnostics_message(&snap, &diag_counters, "/alloc_test");
+            let _ = diagnostics_message(&snap, &diag_counters, "/alloc_test", 0);
             n += 1;
         }
         n

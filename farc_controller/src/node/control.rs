@@ -38,6 +38,7 @@ use tokio::sync::mpsc::UnboundedReceiver;
 use triple_buffer::{Input, Output, triple_buffer};
 
 use crate::config::{Config, ControllerKind, GravityMode, Trigger};
+use farc_controller::diagnostics::ControlDiagnostics;
 
 /// Most joints a node handles (fixed-size state buffers, no allocation per sample).
 pub const MAX_JOINTS: usize = 16;
@@ -513,21 +514,20 @@ fn diagnostics_thread(
     loop_topics: [String; 3],
 ) {
     while let Ok(snap) = rx.recv() {
-        let mut msg = diagnostics_message(&snap, &counters, &hardware_id);
         let own = publisher.failures();
-        let writes = loop_topics
-            .iter()
-            .map(String::as_str)
-            .zip(snap.write_failures.iter())
-            .chain(std::iter::once((publisher.topic(), &own)));
-        let values = &mut msg.status[0].values;
         let total: u64 = snap
             .write_failures
             .iter()
             .map(WriteFailures::total)
             .sum::<u64>()
             + own.total();
-        values.push(KeyValue::new("publish_failures", total.to_string()));
+        let mut msg = diagnostics_message(&snap, &counters, &hardware_id, total);
+        let writes = loop_topics
+            .iter()
+            .map(String::as_str)
+            .zip(snap.write_failures.iter())
+            .chain(std::iter::once((publisher.topic(), &own)));
+        let values = &mut msg.status[0].values;
         values.extend(
             ros_conventions::writes::key_values(writes)
                 .into_iter()
@@ -539,14 +539,118 @@ fn diagnostics_thread(
     }
 }
 
-/// The `/diagnostics` message of one snapshot. Keys `period_error_*`, `exec_time_*` and
-/// `wake_latency_max_us` are over the last window (`diagnostics_period`); `run_*` keys are
-/// cumulative since start (quantiles to 1 µs for the period error, 0.1 µs for the
-/// execution time and wake-up latency).
+/// The controller's own diagnostics of one snapshot ([`ControlDiagnostics`] says what each
+/// key is). `publish_failures`: failed writes since start over all the controller's topics.
+pub fn control_diagnostics(
+    snap: &DiagSnapshot,
+    c: &Counters,
+    publish_failures: u64,
+) -> ControlDiagnostics {
+    let stats = &snap.window;
+    let (pe_mean, pe_std) = stats.period_error_mean_std();
+    let (ex_mean, ex_std) = stats.exec_mean_std();
+    let us = |s: f64| s * 1e6;
+    let ns_us = |ns: f64| ns * 1e-3;
+    let ins_us = |ns: i64| ns as f64 * 1e-3;
+    let stall = |f: &dyn Fn(&StallTotals) -> u64| snap.run_stalls.as_ref().map(f);
+    let stall_ms = |cause: StallCause| {
+        snap.run_stalls
+            .as_ref()
+            .map(|s| s.time(cause).as_secs_f64() * 1e3)
+    };
+    let count = |a: &AtomicU64| a.load(Ordering::Relaxed);
+    let m = &snap.farc_norms;
+    let (pe, ex, wk) = (&snap.run_period_err, &snap.run_exec, &snap.run_wake);
+    ControlDiagnostics {
+        controller: snap.controller,
+        gravity_mode: snap.gravity_mode,
+        state: snap.last_status.into(),
+        state_age_ms: snap.state_age.map(|a| a.as_secs_f64() * 1e3),
+        rate_hz: snap.rate_hz,
+        periods: snap.periods,
+        period_error_mean_us: us(pe_mean),
+        period_error_std_us: us(pe_std),
+        period_error_min_us: us(stats.period_err_min),
+        period_error_max_us: us(stats.period_err_max),
+        exec_time_mean_us: us(ex_mean),
+        exec_time_std_us: us(ex_std),
+        exec_time_max_us: us(stats.exec_max),
+        wake_latency_max_us: us(stats.wake_max),
+        overruns: snap.overruns,
+        run_period_samples: pe.count,
+        run_period_error_mean_us: ns_us(pe.mean_ns),
+        run_period_error_std_us: ns_us(pe.std_ns),
+        run_period_error_min_us: ins_us(pe.min_ns),
+        run_period_error_p50_us: ins_us(pe.p50_ns),
+        run_period_error_p99_us: ins_us(pe.p99_ns),
+        run_period_error_p999_us: ins_us(pe.p999_ns),
+        run_period_error_max_us: ins_us(pe.max_ns),
+        run_periods_outside_band: snap.run_outside_band,
+        run_exec_time_samples: ex.count,
+        run_exec_time_mean_us: ns_us(ex.mean_ns),
+        run_exec_time_std_us: ns_us(ex.std_ns),
+        run_exec_time_p50_us: ins_us(ex.p50_ns),
+        run_exec_time_p99_us: ins_us(ex.p99_ns),
+        run_exec_time_p999_us: ins_us(ex.p999_ns),
+        run_exec_time_max_us: ins_us(ex.max_ns),
+        run_wake_latency_p50_us: ins_us(wk.p50_ns),
+        run_wake_latency_p99_us: ins_us(wk.p99_ns),
+        run_wake_latency_p999_us: ins_us(wk.p999_ns),
+        run_wake_latency_max_us: ins_us(wk.max_ns),
+        stale_periods: snap.stale_periods,
+        held_periods: snap.held_periods,
+        states_superseded: snap.states_superseded,
+        late_states: snap.late_states,
+        state_late_max_ms: snap.window_state_late_max_s * 1e3,
+        run_stalls: stall(&|s| s.count),
+        run_stall_max_late_us: snap
+            .run_stalls
+            .as_ref()
+            .map(|s| s.max_late_ns as f64 * 1e-3),
+        run_stalls_on_cpu: stall(&|s| s.stalls(StallCause::OnCpu)),
+        run_stall_on_cpu_ms: stall_ms(StallCause::OnCpu),
+        run_stalls_runqueue: stall(&|s| s.stalls(StallCause::Runqueue)),
+        run_stall_runqueue_ms: stall_ms(StallCause::Runqueue),
+        run_stalls_blocked: stall(&|s| s.stalls(StallCause::Blocked)),
+        run_stall_blocked_ms: stall_ms(StallCause::Blocked),
+        run_stalls_unscheduled: stall(&|s| s.stalls(StallCause::Unscheduled)),
+        run_stall_unscheduled_ms: stall_ms(StallCause::Unscheduled),
+        states_accepted: count(&c.accepted),
+        dropped_inputs: c.dropped(),
+        dropped_missing_joint: count(&c.missing_joint),
+        dropped_bad_length: count(&c.bad_length),
+        dropped_non_finite: count(&c.non_finite),
+        dropped_no_velocity: count(&c.no_velocity),
+        step_failures: snap.step_failures,
+        diagnostics_snapshots_dropped: snap.snapshots_dropped,
+        saturated_periods: snap.saturated_periods,
+        farc_delta: snap.farc_delta,
+        farc_adaptive_max: snap.farc_adaptive_max,
+        saturated_fraction: if snap.window_periods == 0 {
+            0.0
+        } else {
+            snap.window_saturated as f64 / snap.window_periods as f64
+        },
+        farc_theta_u_max: m.theta_u_max,
+        farc_theta_w_max: m.theta_w_max,
+        farc_theta_u_norm: m.theta_u_norm,
+        farc_theta_w_norm: m.theta_w_norm,
+        farc_eps_hat_max: m.eps_hat_max,
+        prediction_error_rel_rms: snap.prediction_rel_rms,
+        prediction_accel_rms_rad_s2: snap.prediction_accel_rms,
+        prediction_window_s: snap.prediction_window_s,
+        publish_failures,
+    }
+}
+
+/// The `/diagnostics` message of one snapshot: level and message from the loop's state, the
+/// controller's keys ([`control_diagnostics`]), then the input stream's totals (prefix
+/// `state_`). The diagnostics thread appends the write failures by topic and the memory.
 pub fn diagnostics_message(
     snap: &DiagSnapshot,
     c: &Counters,
     hardware_id: &str,
+    publish_failures: u64,
 ) -> DiagnosticArray {
     let state_ok = snap.last_status.had_fresh_state();
     let (level, message) = if snap.step_failures > 0 && state_ok {
@@ -570,120 +674,13 @@ pub fn diagnostics_message(
     } else {
         (DiagnosticStatus::OK, "tracking".to_string())
     };
-    let stats = &snap.window;
-    let (pe_mean, pe_std) = stats.period_error_mean_std();
-    let (ex_mean, ex_std) = stats.exec_mean_std();
-    let us = |s: f64| format!("{:.1}", s * 1e6);
-    let ns_us = |ns: f64| format!("{:.1}", ns * 1e-3);
-    let ins_us = |ns: i64| format!("{:.1}", ns as f64 * 1e-3);
     let mut status = DiagnosticStatus::new(level, format!("{hardware_id}: control loop"), message);
     status.hardware_id = hardware_id.to_string();
-    status.values = vec![
-        KeyValue::new("controller", snap.controller.as_str()),
-        KeyValue::new("gravity_mode", snap.gravity_mode.as_str()),
-        KeyValue::new("state", snap.last_status.state_label()),
-        KeyValue::new(
-            "state_age_ms",
-            snap.state_age
-                .map_or("none".into(), |a| format!("{:.3}", a.as_secs_f64() * 1e3)),
-        ),
-        KeyValue::new("rate_hz", snap.rate_hz.to_string()),
-        KeyValue::new("periods", snap.periods.to_string()),
-        KeyValue::new("period_error_mean_us", us(pe_mean)),
-        KeyValue::new("period_error_std_us", us(pe_std)),
-        KeyValue::new("period_error_min_us", us(stats.period_err_min)),
-        KeyValue::new("period_error_max_us", us(stats.period_err_max)),
-        KeyValue::new("exec_time_mean_us", us(ex_mean)),
-        KeyValue::new("exec_time_std_us", us(ex_std)),
-        KeyValue::new("exec_time_max_us", us(stats.exec_max)),
-        KeyValue::new("wake_latency_max_us", us(stats.wake_max)),
-        KeyValue::new("overruns", snap.overruns.to_string()),
-        KeyValue::new("run_period_samples", snap.run_period_err.count.to_string()),
-        KeyValue::new(
-            "run_period_error_mean_us",
-            ns_us(snap.run_period_err.mean_ns),
-        ),
-        KeyValue::new("run_period_error_std_us", ns_us(snap.run_period_err.std_ns)),
-        KeyValue::new(
-            "run_period_error_min_us",
-            ins_us(snap.run_period_err.min_ns),
-        ),
-        KeyValue::new(
-            "run_period_error_p50_us",
-            ins_us(snap.run_period_err.p50_ns),
-        ),
-        KeyValue::new(
-            "run_period_error_p99_us",
-            ins_us(snap.run_period_err.p99_ns),
-        ),
-        KeyValue::new(
-            "run_period_error_p999_us",
-            ins_us(snap.run_period_err.p999_ns),
-        ),
-        KeyValue::new(
-            "run_period_error_max_us",
-            ins_us(snap.run_period_err.max_ns),
-        ),
-        KeyValue::new(
-            "run_periods_outside_band",
-            snap.run_outside_band.to_string(),
-        ),
-        KeyValue::new("run_exec_time_samples", snap.run_exec.count.to_string()),
-        KeyValue::new("run_exec_time_mean_us", ns_us(snap.run_exec.mean_ns)),
-        KeyValue::new("run_exec_time_std_us", ns_us(snap.run_exec.std_ns)),
-        KeyValue::new("run_exec_time_p50_us", ins_us(snap.run_exec.p50_ns)),
-        KeyValue::new("run_exec_time_p99_us", ins_us(snap.run_exec.p99_ns)),
-        KeyValue::new("run_exec_time_p999_us", ins_us(snap.run_exec.p999_ns)),
-        KeyValue::new("run_exec_time_max_us", ins_us(snap.run_exec.max_ns)),
-        KeyValue::new("run_wake_latency_p50_us", ins_us(snap.run_wake.p50_ns)),
-        KeyValue::new("run_wake_latency_p99_us", ins_us(snap.run_wake.p99_ns)),
-        KeyValue::new("run_wake_latency_p999_us", ins_us(snap.run_wake.p999_ns)),
-        KeyValue::new("run_wake_latency_max_us", ins_us(snap.run_wake.max_ns)),
-        KeyValue::new("stale_periods", snap.stale_periods.to_string()),
-        KeyValue::new("held_periods", snap.held_periods.to_string()),
-        KeyValue::new("states_superseded", snap.states_superseded.to_string()),
-        KeyValue::new("late_states", snap.late_states.to_string()),
-        KeyValue::new(
-            "state_late_max_ms",
-            format!("{:.3}", snap.window_state_late_max_s * 1e3),
-        ),
-    ];
-    status.values.extend(stall_keys(snap.run_stalls.as_ref()));
-    status.values.extend([
-        KeyValue::new(
-            "states_accepted",
-            c.accepted.load(Ordering::Relaxed).to_string(),
-        ),
-        KeyValue::new("dropped_inputs", c.dropped().to_string()),
-        KeyValue::new(
-            "dropped_missing_joint",
-            c.missing_joint.load(Ordering::Relaxed).to_string(),
-        ),
-        KeyValue::new(
-            "dropped_bad_length",
-            c.bad_length.load(Ordering::Relaxed).to_string(),
-        ),
-        KeyValue::new(
-            "dropped_non_finite",
-            c.non_finite.load(Ordering::Relaxed).to_string(),
-        ),
-        KeyValue::new(
-            "dropped_no_velocity",
-            c.no_velocity.load(Ordering::Relaxed).to_string(),
-        ),
-        KeyValue::new("step_failures", snap.step_failures.to_string()),
-        KeyValue::new(
-            "diagnostics_snapshots_dropped",
-            snap.snapshots_dropped.to_string(),
-        ),
-        KeyValue::new("saturated_periods", snap.saturated_periods.to_string()),
-        KeyValue::new("farc_delta", format!("{:.6}", snap.farc_delta)),
-        KeyValue::new(
-            "farc_adaptive_max",
-            format!("{:.6}", snap.farc_adaptive_max),
-        ),
-    ]);
-    status.values.extend(adaptive_keys(snap));
+    status.values = control_diagnostics(snap, c, publish_failures)
+        .to_key_values()
+        .into_iter()
+        .map(|(k, v)| KeyValue::new(k, v))
+        .collect();
     let stream = c.state_stream.lock().map(|t| *t).unwrap_or_default();
     status.values.extend(
         ros_conventions::stream::totals_key_values(
@@ -698,72 +695,6 @@ pub fn diagnostics_message(
         header: Header::new(Time::from_nanos(snap.stamp_ns), ""),
         status: vec![status],
     }
-}
-
-/// The adaptive state and the live prediction error (issue 14), for monitoring tools and
-/// `farc_bag analyze`:
-/// - `saturated_fraction`: fraction of the periods of the last diagnostics window in which
-///   the torque was at its limit (`saturated_periods` counts them since start);
-/// - `farc_theta_u_max`, `farc_theta_w_max` (largest component), `farc_theta_u_norm`,
-///   `farc_theta_w_norm` (Frobenius), `farc_eps_hat_max` (largest robust-gain estimate);
-///   with `farc_delta` the whole of `AdaptiveNorms`;
-/// - `prediction_error_rel_rms`: `sqrt(sum |H[U_hat + W_hat tau] - H[qdd]|^2 / sum
-///   |H[qdd]|^2)` over the last `prediction_window_s` (`farc_controller::prediction`),
-///   `prediction_accel_rms_rad_s2` the RMS of `H[qdd]` over it; `n/a` with the PD or while
-///   the arm does not move.
-fn adaptive_keys(snap: &DiagSnapshot) -> Vec<KeyValue> {
-    let e = |v: f64| format!("{v:.6e}");
-    let opt = |v: Option<f64>| v.map_or_else(|| "n/a".to_string(), e);
-    let frac = if snap.window_periods == 0 {
-        0.0
-    } else {
-        snap.window_saturated as f64 / snap.window_periods as f64
-    };
-    let m = &snap.farc_norms;
-    vec![
-        KeyValue::new("saturated_fraction", format!("{frac:.4}")),
-        KeyValue::new("farc_theta_u_max", e(m.theta_u_max)),
-        KeyValue::new("farc_theta_w_max", e(m.theta_w_max)),
-        KeyValue::new("farc_theta_u_norm", e(m.theta_u_norm)),
-        KeyValue::new("farc_theta_w_norm", e(m.theta_w_norm)),
-        KeyValue::new("farc_eps_hat_max", e(m.eps_hat_max)),
-        KeyValue::new("prediction_error_rel_rms", opt(snap.prediction_rel_rms)),
-        KeyValue::new(
-            "prediction_accel_rms_rad_s2",
-            opt(snap.prediction_accel_rms),
-        ),
-        KeyValue::new(
-            "prediction_window_s",
-            format!("{:.3}", snap.prediction_window_s),
-        ),
-    ]
-}
-
-/// `run_stall*` keys: the overruns since start decomposed by [`ros_conventions::sched`]:
-/// `run_stalls` (intervals that caused an overrun), `run_stall_max_late_us`, and per cause
-/// (`on_cpu`, `runqueue`, `blocked`, `unscheduled`) the number of stalls it dominated
-/// (`run_stalls_<cause>`) and its time summed over all stalls (`run_stall_<cause>_ms`).
-/// `n/a` where not attributed (`trigger = state`, simulated time, no kernel counters).
-fn stall_keys(stalls: Option<&StallTotals>) -> Vec<KeyValue> {
-    let value = |f: &dyn Fn(&StallTotals) -> String| stalls.map_or_else(|| "n/a".into(), f);
-    let mut keys = vec![
-        KeyValue::new("run_stalls", value(&|s| s.count.to_string())),
-        KeyValue::new(
-            "run_stall_max_late_us",
-            value(&|s| format!("{:.1}", s.max_late_ns as f64 * 1e-3)),
-        ),
-    ];
-    for c in StallCause::ALL {
-        keys.push(KeyValue::new(
-            format!("run_stalls_{}", c.as_str()),
-            value(&|s| s.stalls(c).to_string()),
-        ));
-        keys.push(KeyValue::new(
-            format!("run_stall_{}_ms", c.as_str()),
-            value(&|s| format!("{:.3}", s.time(c).as_secs_f64() * 1e3)),
-        ));
-    }
-    keys
 }
 
 impl ControlLoop {
@@ -1158,12 +1089,73 @@ impl ControlLoop {
 mod tests {
     use super::*;
 
+    use farc_controller::diagnostics::InputState;
+
+    impl DiagSnapshot {
+        /// A snapshot of a loop that has done nothing yet.
+        fn for_test() -> Self {
+            DiagSnapshot {
+                stamp_ns: 0,
+                controller: ControllerKind::FarcLearning,
+                gravity_mode: GravityMode::Ground,
+                last_status: StatusKind::NoStateYet,
+                state_age: None,
+                rate_hz: 1000,
+                periods: 0,
+                window: LoopStats::new(Duration::from_millis(1)),
+                run_period_err: Summary::default(),
+                run_exec: Summary::default(),
+                run_wake: Summary::default(),
+                run_outside_band: 0,
+                run_stalls: None,
+                overruns: 0,
+                new_overruns: 0,
+                new_drops: 0,
+                stale_periods: 0,
+                held_periods: 0,
+                states_superseded: 0,
+                late_states: 0,
+                window_state_late_max_s: 0.0,
+                step_failures: 0,
+                write_failures: [WriteFailures::default(); 3],
+                snapshots_dropped: 0,
+                saturated_periods: 0,
+                window_periods: 0,
+                window_saturated: 0,
+                farc_delta: 0.0,
+                farc_adaptive_max: 0.0,
+                farc_norms: AdaptiveNorms::default(),
+                prediction_rel_rms: None,
+                prediction_accel_rms: None,
+                prediction_window_s: 2.0,
+            }
+        }
+    }
+
+    #[test]
+    fn a_snapshot_publishes_every_documented_key_and_reads_back_strictly() {
+        let snap = DiagSnapshot::for_test();
+        let msg = diagnostics_message(&snap, &Counters::default(), "/c", 3);
+        let values = &msg.status[0].values;
+        let pairs = values.iter().map(|kv| (kv.key.as_str(), kv.value.as_str()));
+        let d = ControlDiagnostics::from_key_values(pairs).expect("every key, well formed");
+        assert_eq!(d.publish_failures, 3);
+        assert_eq!(d.state, InputState::NoStateYet);
+        assert_eq!(d.state_age_ms, None);
+        assert_eq!(msg.status[0].level, DiagnosticStatus::WARN);
+        // The input stream's totals follow the controller's keys.
+        assert!(values.iter().any(|kv| kv.key.starts_with("state_")));
+    }
+
     #[test]
     fn stall_keys_report_each_cause_or_na() {
-        let keys = |s: Option<&StallTotals>| -> Vec<(String, String)> {
-            stall_keys(s)
+        let keys = |stalls: Option<StallTotals>| -> Vec<(&'static str, String)> {
+            let mut snap = DiagSnapshot::for_test();
+            snap.run_stalls = stalls;
+            control_diagnostics(&snap, &Counters::default(), 0)
+                .to_key_values()
                 .into_iter()
-                .map(|kv| (kv.key, kv.value))
+                .filter(|(k, _)| k.starts_with("run_stall"))
                 .collect()
         };
         let na = keys(None);
@@ -1175,8 +1167,8 @@ mod tests {
             ns_by_part: [2_500_000, 0, 40_000_000, 1_234_567],
             max_late_ns: 12_345_678,
         };
-        let got = keys(Some(&totals));
-        let get = |k: &str| got.iter().find(|(key, _)| key == k).unwrap().1.as_str();
+        let got = keys(Some(totals));
+        let get = |k: &str| got.iter().find(|(key, _)| *key == k).unwrap().1.as_str();
         assert_eq!(get("run_stalls"), "5");
         assert_eq!(get("run_stall_max_late_us"), "12345.7");
         assert_eq!(get("run_stalls_on_cpu"), "1");

@@ -31,10 +31,20 @@ use ros_node::bootstrap::Start;
 
 const DEFAULT_NAME: &str = "farc_controller";
 
-const HELP: &str = "farc_controller: the FARC control node.\nUsage: farc_controller [--ros-args -p name:=value --params-file FILE -r from:=to]\nParameters: see README (ROS 2 interface), --parameters-markdown, or `ros2 param describe`.";
+const HELP: &str = "farc_controller: the FARC control node.\nUsage: farc_controller [--ros-args -p name:=value --params-file FILE -r from:=to]\nParameters: see README (ROS 2 interface), --parameters-markdown, or `ros2 param describe`.\nDiagnostics: docs/diagnostics.md, or --diagnostics-markdown.";
 
 fn main() -> Result<()> {
     ros_node::bootstrap::init_logging();
+    if std::env::args()
+        .skip(1)
+        .any(|a| a == "--diagnostics-markdown")
+    {
+        print!(
+            "{}",
+            farc_controller::diagnostics::ControlDiagnostics::markdown_table()
+        );
+        return Ok(());
+    }
     let Start::Run(mut s) =
         ros_node::bootstrap::start(DEFAULT_NAME, HELP, declarations(), validator())?
     else {

@@ -45,6 +45,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use farc_controller::diagnostics::ControlDiagnostics;
 use futures::StreamExt;
 use msgs::topics::{self, Topic};
 use system_tests::{NodeProcess, context, domain_id};
@@ -156,44 +157,62 @@ where
         .unwrap()
 }
 
+/// The controller's keys of the latest `/diagnostics` (the plant's are prefixed `plant/`).
+fn controller_diagnostics(d: &HashMap<String, String>) -> Result<ControlDiagnostics, String> {
+    ControlDiagnostics::from_key_values(d.iter().map(|(k, v)| (k.as_str(), v.as_str())))
+        .map_err(|e| format!("no readable controller /diagnostics yet: {e}"))
+}
+
+/// An optional value, or `n/a` (the stall decomposition without a wall-clock timer).
+fn or_na<T: std::fmt::Display>(v: Option<T>) -> String {
+    v.map_or_else(|| "n/a".to_string(), |v| v.to_string())
+}
+
 fn print_loop_stats(d: &HashMap<String, String>) {
-    let g = |k: &str| d.get(k).cloned().unwrap_or_else(|| "?".into());
+    let c = match controller_diagnostics(d) {
+        Ok(c) => c,
+        Err(e) => {
+            println!("  loop: {e}");
+            return;
+        }
+    };
     println!(
-        "  loop (controller's run_* histograms since its start, {} periods): period error median {} us, p99 {} us, p99.9 {} us, min {} us, max {} us, std {} us; overruns {}; outside [0.65, 1.6) x period: {}",
-        g("run_period_samples"),
-        g("run_period_error_p50_us"),
-        g("run_period_error_p99_us"),
-        g("run_period_error_p999_us"),
-        g("run_period_error_min_us"),
-        g("run_period_error_max_us"),
-        g("run_period_error_std_us"),
-        g("overruns"),
-        g("run_periods_outside_band"),
+        "  loop (controller's run_* histograms since its start, {} periods): period error median {:.1} us, p99 {:.1} us, p99.9 {:.1} us, min {:.1} us, max {:.1} us, std {:.1} us; overruns {}; outside [0.65, 1.6) x period: {}",
+        c.run_period_samples,
+        c.run_period_error_p50_us,
+        c.run_period_error_p99_us,
+        c.run_period_error_p999_us,
+        c.run_period_error_min_us,
+        c.run_period_error_max_us,
+        c.run_period_error_std_us,
+        c.overruns,
+        c.run_periods_outside_band,
     );
     println!(
-        "  execution time: mean {} us, std {} us, median {} us, p99 {} us, p99.9 {} us, max {} us; wake-up latency median {} us, p99 {} us, max {} us",
-        g("run_exec_time_mean_us"),
-        g("run_exec_time_std_us"),
-        g("run_exec_time_p50_us"),
-        g("run_exec_time_p99_us"),
-        g("run_exec_time_p999_us"),
-        g("run_exec_time_max_us"),
-        g("run_wake_latency_p50_us"),
-        g("run_wake_latency_p99_us"),
-        g("run_wake_latency_max_us"),
+        "  execution time: mean {:.1} us, std {:.1} us, median {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us; wake-up latency median {:.1} us, p99 {:.1} us, max {:.1} us",
+        c.run_exec_time_mean_us,
+        c.run_exec_time_std_us,
+        c.run_exec_time_p50_us,
+        c.run_exec_time_p99_us,
+        c.run_exec_time_p999_us,
+        c.run_exec_time_max_us,
+        c.run_wake_latency_p50_us,
+        c.run_wake_latency_p99_us,
+        c.run_wake_latency_max_us,
     );
+    let ms = |v: Option<f64>| or_na(v.map(|v| format!("{v:.3}")));
     println!(
         "  stalls (intervals that caused overruns, ros_conventions::sched): {}, latest end {} us past a deadline; by largest part: on CPU {}, run queue {}, blocked {}, unscheduled {}; time summed over them: on CPU {} ms, run queue {} ms, blocked {} ms, unscheduled {} ms",
-        g("run_stalls"),
-        g("run_stall_max_late_us"),
-        g("run_stalls_on_cpu"),
-        g("run_stalls_runqueue"),
-        g("run_stalls_blocked"),
-        g("run_stalls_unscheduled"),
-        g("run_stall_on_cpu_ms"),
-        g("run_stall_runqueue_ms"),
-        g("run_stall_blocked_ms"),
-        g("run_stall_unscheduled_ms"),
+        or_na(c.run_stalls),
+        or_na(c.run_stall_max_late_us.map(|v| format!("{v:.1}"))),
+        or_na(c.run_stalls_on_cpu),
+        or_na(c.run_stalls_runqueue),
+        or_na(c.run_stalls_blocked),
+        or_na(c.run_stalls_unscheduled),
+        ms(c.run_stall_on_cpu_ms),
+        ms(c.run_stall_runqueue_ms),
+        ms(c.run_stall_blocked_ms),
+        ms(c.run_stall_unscheduled_ms),
     );
 }
 
@@ -543,14 +562,16 @@ fn phase_latency(opts: &Opts, trigger: &str) {
     if trigger == "timer" {
         print_loop_stats(&d);
     } else {
-        let g = |k: &str| d.get(k).cloned().unwrap_or_else(|| "?".into());
-        println!(
-            "  execution time (state-triggered steps): mean {} us, std {} us, p99 {} us, max {} us",
-            g("run_exec_time_mean_us"),
-            g("run_exec_time_std_us"),
-            g("run_exec_time_p99_us"),
-            g("run_exec_time_max_us")
-        );
+        match controller_diagnostics(&d) {
+            Ok(c) => println!(
+                "  execution time (state-triggered steps): mean {:.1} us, std {:.1} us, p99 {:.1} us, max {:.1} us",
+                c.run_exec_time_mean_us,
+                c.run_exec_time_std_us,
+                c.run_exec_time_p99_us,
+                c.run_exec_time_max_us
+            ),
+            Err(e) => println!("  execution time: {e}"),
+        }
     }
 }
 
