@@ -9,4 +9,6 @@ pub mod metrics;
 pub mod runner;
 
 pub use metrics::{Metrics, MetricsAcc, delay_margin, measure, metrics};
-pub use runner::{ControllerSpec, Noise, Row, RunSummary, Scenario, Schedule, run, run_with};
+pub use runner::{
+    ControllerSpec, Noise, Row, RunError, RunSummary, Scenario, Schedule, run, run_with,
+};

@@ -2,10 +2,8 @@
 //! the two measurements built on them: a run's metrics over several windows
 //! ([`measure`]) and a controller's delay margin ([`delay_margin`]).
 
-use anyhow::Result;
-
 use crate::cases::Named;
-use crate::runner::{ControllerSpec, Row, RunSummary, Scenario, Schedule, run_with};
+use crate::runner::{ControllerSpec, Row, RunError, RunSummary, Scenario, Schedule, run_with};
 
 /// RMS and max errors and peak torques over `[from, to)`.
 #[derive(Debug, Clone, PartialEq)]
@@ -135,7 +133,7 @@ pub fn measure(
     scenario: &Scenario,
     spec: &ControllerSpec,
     windows: &[(f64, f64)],
-) -> Result<(RunSummary, Vec<Metrics>)> {
+) -> Result<(RunSummary, Vec<Metrics>), RunError> {
     let n = scenario.arm.n();
     let mut accs: Vec<MetricsAcc> = windows
         .iter()
@@ -148,7 +146,11 @@ pub fn measure(
 /// Largest whole-period delay (0..=max) a controller survives on a model, with the RMS
 /// task error over [2, 10] s at that delay. "Survives" = no divergence in 10 s and RMS
 /// task error below 10 mm.
-pub fn delay_margin(named: Named, schedule: Schedule, max: usize) -> Result<(Option<usize>, f64)> {
+pub fn delay_margin(
+    named: Named,
+    schedule: Schedule,
+    max: usize,
+) -> Result<(Option<usize>, f64), RunError> {
     let mut best = (None, f64::NAN);
     for d in 0..=max {
         let mut sc = Scenario::paper(schedule);

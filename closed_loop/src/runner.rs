@@ -28,6 +28,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
+use thiserror::Error;
 
 /// Which model the plant runs over time.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -182,6 +183,27 @@ impl Law for ComputedTorqueStep<'_> {
 }
 
 /// The controller to run.
+/// Why a run could not start or go on (a diverging closed loop is not an error: it ends
+/// the run with [`RunSummary::diverged`]).
+#[derive(Debug, Error)]
+pub enum RunError {
+    /// The controller's or the trajectory's parameters are invalid.
+    #[error(transparent)]
+    Config(#[from] farc_controller::ConfigError),
+    /// The plant refused the arm, the initial state or a model query.
+    #[error("plant: {0}")]
+    Plant(#[from] plant_sim::PlantError),
+    /// The control period's parameters are invalid.
+    #[error(transparent)]
+    Period(#[from] farc_controller::PeriodError),
+    /// Computed torque reads the plant's model: only the runner runs it.
+    #[error("computed torque reads the plant's model: only the runner runs it")]
+    ComputedTorqueOutsideTheRunner,
+    /// The scenario does not fit the arm or is empty.
+    #[error("scenario: {0}")]
+    Scenario(String),
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub enum ControllerSpec {
     Farc(Box<FarcParams>),
@@ -192,12 +214,12 @@ pub enum ControllerSpec {
 }
 
 impl ControllerSpec {
-    pub fn build(&self) -> anyhow::Result<Controller> {
+    pub fn build(&self) -> Result<Controller, RunError> {
         Ok(match self {
             ControllerSpec::Farc(p) => Controller::Farc(Box::new(FarcLaw::new((**p).clone())?)),
             ControllerSpec::Pd(p) => Controller::Pd(Box::new(PdController::new(p.clone())?)),
             ControllerSpec::ComputedTorque(_) => {
-                anyhow::bail!("computed torque reads the plant's model: only the runner runs it")
+                return Err(RunError::ComputedTorqueOutsideTheRunner);
             }
         })
     }
@@ -405,7 +427,7 @@ pub fn run_with(
     scenario: &Scenario,
     spec: &ControllerSpec,
     mut visit: impl FnMut(&Row),
-) -> anyhow::Result<RunSummary> {
+) -> Result<RunSummary, RunError> {
     let ct = match spec {
         ControllerSpec::ComputedTorque(c) => Some(c.clone()),
         _ => None,
@@ -415,18 +437,23 @@ pub fn run_with(
         Some(_) => None,
     };
     let n = scenario.arm.n();
-    if let Some(c) = &controller {
-        anyhow::ensure!(c.n() == n, "controller has {} joints, arm has {n}", c.n());
+    if let Some(c) = &controller
+        && c.n() != n
+    {
+        return Err(RunError::Scenario(format!(
+            "controller has {} joints, arm has {n}",
+            c.n()
+        )));
     }
     scenario.trajectory.validate(n)?;
-    anyhow::ensure!(
-        scenario.initial_error.len() == n,
-        "initial_error needs {n} values"
-    );
-    anyhow::ensure!(
-        scenario.rate_hz > 0.0 && scenario.duration > 0.0,
-        "rate and duration must be > 0"
-    );
+    if scenario.initial_error.len() != n {
+        return Err(RunError::Scenario(format!(
+            "initial_error needs {n} values"
+        )));
+    }
+    if !(scenario.rate_hz > 0.0 && scenario.duration > 0.0) {
+        return Err(RunError::Scenario("rate and duration must be > 0".into()));
+    }
     let dt = scenario.dt();
     let mut plant = Plant::new(scenario.arm.clone(), scenario.schedule.mode_at(0.0))?;
     let mut reference = RefSample::zeros(n);
@@ -807,7 +834,7 @@ pub fn run_with(
 /// Run and keep every row: memory grows with the duration (about 250 B per row for two
 /// joints, ~900 MB for an hour at 1 kHz). For tests and short runs; long runs stream
 /// through [`run_with`] and keep at most a [`DecimatedRows`] copy.
-pub fn run(scenario: &Scenario, spec: &ControllerSpec) -> anyhow::Result<(RunSummary, Vec<Row>)> {
+pub fn run(scenario: &Scenario, spec: &ControllerSpec) -> Result<(RunSummary, Vec<Row>), RunError> {
     let mut rows = Vec::with_capacity(scenario.periods());
     let summary = run_with(scenario, spec, |r| rows.push(r.clone()))?;
     Ok((summary, rows))

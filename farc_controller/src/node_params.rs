@@ -22,8 +22,9 @@ pub enum ControllerKind {
     /// the other `farc.*` gains apply.
     FarcPrinted,
     /// The default: the learning variant (`FarcParams::learning_for` the node's
-    /// trajectory: composite adaptation, W_hat kept positive definite, beta Lambda =
-    /// 2000); the `farc.*` and `fuzzy.*` parameters do not apply.
+    /// trajectory: composite adaptation, W_hat kept positive definite, fuzzy sets over the
+    /// trajectory's range, integral action, beta Lambda = 2000); its gains are the
+    /// `learning.*` parameters, the `farc.*` and `fuzzy.*` ones do not apply.
     FarcLearning,
     Pd,
 }

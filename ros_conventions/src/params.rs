@@ -63,8 +63,6 @@ pub enum Value {
     StringArray(Vec<String>),
 }
 
-use Value as ParameterValue;
-
 /// A parameter's type, as `rcl_interfaces/msg/ParameterType` without `NOT_SET` (a declared
 /// parameter always has a value).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -91,18 +89,18 @@ pub enum ParamType {
 
 impl ParamType {
     /// The type of `value`; `None` for `NotSet`.
-    pub fn of(value: &ParameterValue) -> Option<Self> {
+    pub fn of(value: &Value) -> Option<Self> {
         Some(match value {
-            ParameterValue::NotSet => return None,
-            ParameterValue::Boolean(_) => Self::Bool,
-            ParameterValue::Integer(_) => Self::Integer,
-            ParameterValue::Double(_) => Self::Double,
-            ParameterValue::String(_) => Self::String,
-            ParameterValue::ByteArray(_) => Self::ByteArray,
-            ParameterValue::BooleanArray(_) => Self::BoolArray,
-            ParameterValue::IntegerArray(_) => Self::IntegerArray,
-            ParameterValue::DoubleArray(_) => Self::DoubleArray,
-            ParameterValue::StringArray(_) => Self::StringArray,
+            Value::NotSet => return None,
+            Value::Boolean(_) => Self::Bool,
+            Value::Integer(_) => Self::Integer,
+            Value::Double(_) => Self::Double,
+            Value::String(_) => Self::String,
+            Value::ByteArray(_) => Self::ByteArray,
+            Value::BooleanArray(_) => Self::BoolArray,
+            Value::IntegerArray(_) => Self::IntegerArray,
+            Value::DoubleArray(_) => Self::DoubleArray,
+            Value::StringArray(_) => Self::StringArray,
         })
     }
 
@@ -144,14 +142,14 @@ impl fmt::Display for ParamType {
 }
 
 /// rclcpp's name of the type of `value`, `"not set"` for `NotSet`.
-fn type_name(value: &ParameterValue) -> &'static str {
+fn type_name(value: &Value) -> &'static str {
     ParamType::of(value).map_or("not set", ParamType::name)
 }
 
-/// A `ParameterValue` in the form `ros2 param get` prints it: `true`, `5`, `0.5`, `space`,
+/// A [`Value`] in the form `ros2 param get` prints it: `true`, `5`, `0.5`, `space`,
 /// `[a, b]`. Doubles always carry a decimal point (`5.0`), so a value's type shows.
 #[derive(Clone, Copy, Debug)]
-pub struct DisplayValue<'a>(pub &'a ParameterValue);
+pub struct DisplayValue<'a>(pub &'a Value);
 
 impl fmt::Display for DisplayValue<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -170,16 +168,16 @@ impl fmt::Display for DisplayValue<'_> {
             f.write_str("]")
         }
         match self.0 {
-            ParameterValue::NotSet => f.write_str("(not set)"),
-            ParameterValue::Boolean(b) => write!(f, "{b}"),
-            ParameterValue::Integer(i) => write!(f, "{i}"),
-            ParameterValue::Double(d) => write!(f, "{d:?}"),
-            ParameterValue::String(s) => f.write_str(s),
-            ParameterValue::ByteArray(a) => list(f, a, |f, b| write!(f, "{b}")),
-            ParameterValue::BooleanArray(a) => list(f, a, |f, b| write!(f, "{b}")),
-            ParameterValue::IntegerArray(a) => list(f, a, |f, i| write!(f, "{i}")),
-            ParameterValue::DoubleArray(a) => list(f, a, |f, d| write!(f, "{d:?}")),
-            ParameterValue::StringArray(a) => list(f, a, |f, s| f.write_str(s)),
+            Value::NotSet => f.write_str("(not set)"),
+            Value::Boolean(b) => write!(f, "{b}"),
+            Value::Integer(i) => write!(f, "{i}"),
+            Value::Double(d) => write!(f, "{d:?}"),
+            Value::String(s) => f.write_str(s),
+            Value::ByteArray(a) => list(f, a, |f, b| write!(f, "{b}")),
+            Value::BooleanArray(a) => list(f, a, |f, b| write!(f, "{b}")),
+            Value::IntegerArray(a) => list(f, a, |f, i| write!(f, "{i}")),
+            Value::DoubleArray(a) => list(f, a, |f, d| write!(f, "{d:?}")),
+            Value::StringArray(a) => list(f, a, |f, s| f.write_str(s)),
         }
     }
 }
@@ -236,7 +234,7 @@ pub struct ParamDecl {
     /// Name, type, description, constraints.
     pub descriptor: ParamDescriptor,
     /// Value unless a start-up override gives another; of type `descriptor.param_type`.
-    pub default: ParameterValue,
+    pub default: Value,
 }
 
 impl ParamDecl {
@@ -245,7 +243,7 @@ impl ParamDecl {
     /// A `NotSet` default is kept as given and rejected by [`ParameterStore::new`] (and so
     /// by `ros_node::params::ParameterServer::new`): a declared parameter needs a typed
     /// value.
-    pub fn new(name: &str, default: ParameterValue, description: &str) -> Self {
+    pub fn new(name: &str, default: Value, description: &str) -> Self {
         ParamDecl {
             descriptor: ParamDescriptor {
                 name: name.to_string(),
@@ -293,97 +291,97 @@ impl ParamDecl {
 /// types of a [`declare_parameters!`](crate::declare_parameters) table).
 pub trait ParamKind: Sized {
     /// The value a default of this type is declared with.
-    fn to_value(&self) -> ParameterValue;
+    fn to_value(&self) -> Value;
     /// The value of parameter `name` as this type; the error names the parameter and the
     /// type it must have (an integer is accepted for a double, as rclcpp does not).
-    fn from_value(name: &str, value: Option<ParameterValue>) -> Result<Self, String>;
+    fn from_value(name: &str, value: Option<Value>) -> Result<Self, String>;
 }
 
-fn wrong_type(name: &str, what: &str, got: &Option<ParameterValue>) -> String {
+fn wrong_type(name: &str, what: &str, got: &Option<Value>) -> String {
     format!("parameter '{name}' must be {what}, got {got:?}")
 }
 
 impl ParamKind for f64 {
-    fn to_value(&self) -> ParameterValue {
-        ParameterValue::Double(*self)
+    fn to_value(&self) -> Value {
+        Value::Double(*self)
     }
-    fn from_value(name: &str, value: Option<ParameterValue>) -> Result<Self, String> {
+    fn from_value(name: &str, value: Option<Value>) -> Result<Self, String> {
         match value {
-            Some(ParameterValue::Double(v)) => Ok(v),
-            Some(ParameterValue::Integer(v)) => Ok(v as f64),
+            Some(Value::Double(v)) => Ok(v),
+            Some(Value::Integer(v)) => Ok(v as f64),
             other => Err(wrong_type(name, "a double", &other)),
         }
     }
 }
 
 impl ParamKind for i64 {
-    fn to_value(&self) -> ParameterValue {
-        ParameterValue::Integer(*self)
+    fn to_value(&self) -> Value {
+        Value::Integer(*self)
     }
-    fn from_value(name: &str, value: Option<ParameterValue>) -> Result<Self, String> {
+    fn from_value(name: &str, value: Option<Value>) -> Result<Self, String> {
         match value {
-            Some(ParameterValue::Integer(v)) => Ok(v),
+            Some(Value::Integer(v)) => Ok(v),
             other => Err(wrong_type(name, "an integer", &other)),
         }
     }
 }
 
 impl ParamKind for bool {
-    fn to_value(&self) -> ParameterValue {
-        ParameterValue::Boolean(*self)
+    fn to_value(&self) -> Value {
+        Value::Boolean(*self)
     }
-    fn from_value(name: &str, value: Option<ParameterValue>) -> Result<Self, String> {
+    fn from_value(name: &str, value: Option<Value>) -> Result<Self, String> {
         match value {
-            Some(ParameterValue::Boolean(v)) => Ok(v),
+            Some(Value::Boolean(v)) => Ok(v),
             other => Err(wrong_type(name, "a bool", &other)),
         }
     }
 }
 
 impl ParamKind for String {
-    fn to_value(&self) -> ParameterValue {
-        ParameterValue::String(self.clone())
+    fn to_value(&self) -> Value {
+        Value::String(self.clone())
     }
-    fn from_value(name: &str, value: Option<ParameterValue>) -> Result<Self, String> {
+    fn from_value(name: &str, value: Option<Value>) -> Result<Self, String> {
         match value {
-            Some(ParameterValue::String(v)) => Ok(v),
+            Some(Value::String(v)) => Ok(v),
             other => Err(wrong_type(name, "a string", &other)),
         }
     }
 }
 
 impl ParamKind for Vec<f64> {
-    fn to_value(&self) -> ParameterValue {
-        ParameterValue::DoubleArray(self.clone())
+    fn to_value(&self) -> Value {
+        Value::DoubleArray(self.clone())
     }
-    fn from_value(name: &str, value: Option<ParameterValue>) -> Result<Self, String> {
+    fn from_value(name: &str, value: Option<Value>) -> Result<Self, String> {
         match value {
-            Some(ParameterValue::DoubleArray(v)) => Ok(v),
-            Some(ParameterValue::IntegerArray(v)) => Ok(v.into_iter().map(|x| x as f64).collect()),
+            Some(Value::DoubleArray(v)) => Ok(v),
+            Some(Value::IntegerArray(v)) => Ok(v.into_iter().map(|x| x as f64).collect()),
             other => Err(wrong_type(name, "a double array", &other)),
         }
     }
 }
 
 impl ParamKind for Vec<i64> {
-    fn to_value(&self) -> ParameterValue {
-        ParameterValue::IntegerArray(self.clone())
+    fn to_value(&self) -> Value {
+        Value::IntegerArray(self.clone())
     }
-    fn from_value(name: &str, value: Option<ParameterValue>) -> Result<Self, String> {
+    fn from_value(name: &str, value: Option<Value>) -> Result<Self, String> {
         match value {
-            Some(ParameterValue::IntegerArray(v)) => Ok(v),
+            Some(Value::IntegerArray(v)) => Ok(v),
             other => Err(wrong_type(name, "an integer array", &other)),
         }
     }
 }
 
 impl ParamKind for Vec<String> {
-    fn to_value(&self) -> ParameterValue {
-        ParameterValue::StringArray(self.clone())
+    fn to_value(&self) -> Value {
+        Value::StringArray(self.clone())
     }
-    fn from_value(name: &str, value: Option<ParameterValue>) -> Result<Self, String> {
+    fn from_value(name: &str, value: Option<Value>) -> Result<Self, String> {
         match value {
-            Some(ParameterValue::StringArray(v)) => Ok(v),
+            Some(Value::StringArray(v)) => Ok(v),
             other => Err(wrong_type(name, "a string array", &other)),
         }
     }
@@ -482,7 +480,7 @@ macro_rules! declare_parameters {
 /// `Err(reason)` rejects them all; the reason reaches the client as
 /// `SetParametersResult.reason`. It must not block: it runs inside the service loop.
 pub type Validator =
-    Box<dyn Fn(&ParameterStore, &[(String, ParameterValue)]) -> Result<(), String> + Send + Sync>;
+    Box<dyn Fn(&ParameterStore, &[(String, Value)]) -> Result<(), String> + Send + Sync>;
 
 /// A validator that accepts everything the built-in checks accept.
 pub fn accept_all() -> Validator {
@@ -526,14 +524,14 @@ pub struct ListResult {
 }
 
 /// Accepted changes, in the order applied: one `(name, value)` per parameter.
-pub type Changes = Vec<(String, ParameterValue)>;
+pub type Changes = Vec<(String, Value)>;
 
 /// Declared parameters with their descriptors and current values. Shared (`Arc`) between
 /// `ros_node::params::ParameterServer` (the only writer) and the node's logic (readers).
 #[derive(Debug)]
 pub struct ParameterStore {
     descriptors: BTreeMap<String, ParamDescriptor>,
-    values: Mutex<BTreeMap<String, ParameterValue>>,
+    values: Mutex<BTreeMap<String, Value>>,
     /// Held for a whole check-and-apply, so that the validator sees the values it is
     /// judging against and two sets never interleave. Never held with `values` by a caller
     /// of the validator (the validator reads `values`).
@@ -557,7 +555,7 @@ impl ParameterStore {
     /// wins.
     pub fn new(
         decls: Vec<ParamDecl>,
-        overrides: Vec<(String, ParameterValue)>,
+        overrides: Vec<(String, Value)>,
         validator: &Validator,
     ) -> Result<Self, Error> {
         let mut descriptors = BTreeMap::new();
@@ -602,17 +600,13 @@ impl ParameterStore {
     }
 
     /// Current value of `name`; `None` if not declared.
-    pub fn get(&self, name: &str) -> Option<ParameterValue> {
+    pub fn get(&self, name: &str) -> Option<Value> {
         lock(&self.values).get(name).cloned()
     }
 
     /// The value `name` would have once `changes` (a proposed atomic set; a later entry
     /// for the same name wins) were applied: what a [`Validator`] checks against.
-    pub fn get_after(
-        &self,
-        changes: &[(String, ParameterValue)],
-        name: &str,
-    ) -> Option<ParameterValue> {
+    pub fn get_after(&self, changes: &[(String, Value)], name: &str) -> Option<Value> {
         changes
             .iter()
             .rev()
@@ -622,7 +616,7 @@ impl ParameterStore {
     }
 
     /// All `(name, value)` pairs, sorted by name.
-    pub fn values(&self) -> Vec<(String, ParameterValue)> {
+    pub fn values(&self) -> Vec<(String, Value)> {
         lock(&self.values)
             .iter()
             .map(|(n, v)| (n.clone(), v.clone()))
@@ -677,7 +671,7 @@ impl ParameterStore {
     /// and `validator`) and changes nothing. For testing a node's validator without DDS.
     pub fn check_set(
         &self,
-        params: &[(String, ParameterValue)],
+        params: &[(String, Value)],
         validator: &Validator,
     ) -> Result<(), String> {
         let _transaction = lock(&self.transaction);
@@ -685,12 +679,7 @@ impl ParameterStore {
     }
 
     /// The built-in rules, in order: declared, writable (run time only), type, range.
-    fn check_builtin(
-        &self,
-        name: &str,
-        value: &ParameterValue,
-        phase: Phase,
-    ) -> Result<(), String> {
+    fn check_builtin(&self, name: &str, value: &Value, phase: Phase) -> Result<(), String> {
         let Some(d) = self.descriptors.get(name) else {
             return Err(format!("parameter '{name}' is not declared"));
         };
@@ -702,18 +691,14 @@ impl ParameterStore {
         check_value(d, value)
     }
 
-    fn check_all(
-        &self,
-        params: &[(String, ParameterValue)],
-        validator: &Validator,
-    ) -> Result<(), String> {
+    fn check_all(&self, params: &[(String, Value)], validator: &Validator) -> Result<(), String> {
         for (name, value) in params {
             self.check_builtin(name, value, Phase::Runtime)?;
         }
         validator(self, params)
     }
 
-    fn apply(&self, params: &[(String, ParameterValue)]) {
+    fn apply(&self, params: &[(String, Value)]) {
         let mut values = lock(&self.values);
         for (name, value) in params {
             values.insert(name.clone(), value.clone());
@@ -724,9 +709,9 @@ impl ParameterStore {
     /// one is judged against the values the earlier ones left). One result per parameter.
     pub fn set_each(
         &self,
-        params: Vec<(String, ParameterValue)>,
+        params: Vec<(String, Value)>,
         validator: &Validator,
-    ) -> Vec<Result<(String, ParameterValue), String>> {
+    ) -> Vec<Result<(String, Value), String>> {
         let _transaction = lock(&self.transaction);
         params
             .into_iter()
@@ -743,7 +728,7 @@ impl ParameterStore {
     /// them), then all applied; or none on the first rejection.
     pub fn set_atomically(
         &self,
-        params: Vec<(String, ParameterValue)>,
+        params: Vec<(String, Value)>,
         validator: &Validator,
     ) -> Result<Changes, String> {
         let _transaction = lock(&self.transaction);
@@ -763,7 +748,7 @@ enum Phase {
 
 /// The declaration is self-consistent: typed default of the declared type, ranges only on
 /// the types they bind and well-formed, default within them.
-fn check_declaration(d: &ParamDescriptor, default: &ParameterValue) -> Result<(), String> {
+fn check_declaration(d: &ParamDescriptor, default: &Value) -> Result<(), String> {
     if d.name.is_empty() {
         return Err("the name is empty".to_string());
     }
@@ -799,7 +784,7 @@ fn check_declaration(d: &ParamDescriptor, default: &ParameterValue) -> Result<()
 }
 
 /// Type and range of `value` against the descriptor.
-fn check_value(d: &ParamDescriptor, value: &ParameterValue) -> Result<(), String> {
+fn check_value(d: &ParamDescriptor, value: &Value) -> Result<(), String> {
     let name = &d.name;
     if ParamType::of(value) != Some(d.param_type) {
         return Err(format!(
@@ -809,14 +794,12 @@ fn check_value(d: &ParamDescriptor, value: &ParameterValue) -> Result<(), String
         ));
     }
     match (value, d.floating_point_range, d.integer_range) {
-        (ParameterValue::Double(v), Some(r), _) => check_float(name, *v, r),
-        (ParameterValue::DoubleArray(vs), Some(r), _) => {
+        (Value::Double(v), Some(r), _) => check_float(name, *v, r),
+        (Value::DoubleArray(vs), Some(r), _) => {
             vs.iter().try_for_each(|v| check_float(name, *v, r))
         }
-        (ParameterValue::Integer(v), _, Some(r)) => check_int(name, *v, r),
-        (ParameterValue::IntegerArray(vs), _, Some(r)) => {
-            vs.iter().try_for_each(|v| check_int(name, *v, r))
-        }
+        (Value::Integer(v), _, Some(r)) => check_int(name, *v, r),
+        (Value::IntegerArray(vs), _, Some(r)) => vs.iter().try_for_each(|v| check_int(name, *v, r)),
         _ => Ok(()),
     }
 }
@@ -928,7 +911,7 @@ fn wrap(text: &str, width: usize) -> Vec<String> {
 
 /// A value in YAML flow style, typed as the parameter is: doubles always with a `.` or an
 /// exponent (`200.0`, not `200`, which would be an integer), strings quoted.
-fn yaml_value(v: &ParameterValue) -> String {
+fn yaml_value(v: &Value) -> String {
     fn double(d: f64) -> String {
         format!("{d:?}")
     }
@@ -939,16 +922,16 @@ fn yaml_value(v: &ParameterValue) -> String {
         format!("[{}]", a.iter().map(f).collect::<Vec<_>>().join(", "))
     }
     match v {
-        ParameterValue::NotSet => "~".into(),
-        ParameterValue::Boolean(b) => b.to_string(),
-        ParameterValue::Integer(i) => i.to_string(),
-        ParameterValue::Double(d) => double(*d),
-        ParameterValue::String(s) => string(s),
-        ParameterValue::ByteArray(a) => list(a, |b| b.to_string()),
-        ParameterValue::BooleanArray(a) => list(a, |b| b.to_string()),
-        ParameterValue::IntegerArray(a) => list(a, |i| i.to_string()),
-        ParameterValue::DoubleArray(a) => list(a, |d| double(*d)),
-        ParameterValue::StringArray(a) => list(a, |s| string(s)),
+        Value::NotSet => "~".into(),
+        Value::Boolean(b) => b.to_string(),
+        Value::Integer(i) => i.to_string(),
+        Value::Double(d) => double(*d),
+        Value::String(s) => string(s),
+        Value::ByteArray(a) => list(a, |b| b.to_string()),
+        Value::BooleanArray(a) => list(a, |b| b.to_string()),
+        Value::IntegerArray(a) => list(a, |i| i.to_string()),
+        Value::DoubleArray(a) => list(a, |d| double(*d)),
+        Value::StringArray(a) => list(a, |s| string(s)),
     }
 }
 
@@ -958,7 +941,7 @@ fn yaml_value(v: &ParameterValue) -> String {
 pub fn read_params_file(
     node: &str,
     path: &std::path::Path,
-) -> Result<Vec<(String, ParameterValue)>, String> {
+) -> Result<Vec<(String, Value)>, String> {
     let argv = [
         node.to_string(),
         "--ros-args".into(),
@@ -1061,39 +1044,27 @@ mod yaml_tests {
     #[test]
     fn a_generated_params_file_reads_back_as_every_default_with_its_type() {
         let decls = vec![
-            ParamDecl::new("rate_hz", ParameterValue::Integer(1000), "Rate [Hz].").read_only(),
+            ParamDecl::new("rate_hz", Value::Integer(1000), "Rate [Hz].").read_only(),
             ParamDecl::new(
                 "limit",
-                ParameterValue::DoubleArray(vec![200.0, 1e-9]),
+                Value::DoubleArray(vec![200.0, 1e-9]),
                 "Limit | a pipe.",
             ),
-            ParamDecl::new(
-                "gain",
-                ParameterValue::Double(5.0),
-                "A double that prints as 5.",
-            ),
+            ParamDecl::new("gain", Value::Double(5.0), "A double that prints as 5."),
             ParamDecl::new(
                 "a.b.c",
-                ParameterValue::String("say \"hi\" \\ there: #1".into()),
+                Value::String("say \"hi\" \\ there: #1".into()),
                 "Nested.",
             ),
-            ParamDecl::new("a.b.d", ParameterValue::Boolean(true), "Nested too."),
-            ParamDecl::new("a.e", ParameterValue::String(String::new()), "Empty."),
+            ParamDecl::new("a.b.d", Value::Boolean(true), "Nested too."),
+            ParamDecl::new("a.e", Value::String(String::new()), "Empty."),
             ParamDecl::new(
                 "names",
-                ParameterValue::StringArray(vec!["j1".into(), "x y".into()]),
+                Value::StringArray(vec!["j1".into(), "x y".into()]),
                 "Names.",
             ),
-            ParamDecl::new(
-                "idx",
-                ParameterValue::IntegerArray(vec![0, -3]),
-                "Integers.",
-            ),
-            ParamDecl::new(
-                "top",
-                ParameterValue::Double(-0.25),
-                &"long words ".repeat(30),
-            ),
+            ParamDecl::new("idx", Value::IntegerArray(vec![0, -3]), "Integers."),
+            ParamDecl::new("top", Value::Double(-0.25), &"long words ".repeat(30)),
         ];
         let text = params_yaml("some_node", &decls);
         let dir = std::env::temp_dir().join(format!("ros_node_yaml_{}", std::process::id()));
@@ -1120,29 +1091,27 @@ mod tests {
         vec![
             ParamDecl::new(
                 "gravity_mode",
-                ParameterValue::String("ground".into()),
+                Value::String("ground".into()),
                 "gravity model",
             )
             .constraints("one of: ground, space"),
-            ParamDecl::new("gain", ParameterValue::Double(10.0), "gain")
-                .float_range(0.0, 1000.0, 0.0),
-            ParamDecl::new("rate_hz", ParameterValue::Integer(100), "loop rate, Hz")
+            ParamDecl::new("gain", Value::Double(10.0), "gain").float_range(0.0, 1000.0, 0.0),
+            ParamDecl::new("rate_hz", Value::Integer(100), "loop rate, Hz")
                 .integer_range(1, 1000, 0)
                 .read_only(),
             ParamDecl::new(
                 "joints",
-                ParameterValue::StringArray(vec!["j1".into(), "j2".into()]),
+                Value::StringArray(vec!["j1".into(), "j2".into()]),
                 "joint names",
             )
             .read_only(),
-            ParamDecl::new("enabled", ParameterValue::Boolean(true), "on/off"),
-            ParamDecl::new("step", ParameterValue::Integer(0), "grid").integer_range(0, 10, 5),
-            ParamDecl::new("fstep", ParameterValue::Double(0.0), "grid")
-                .float_range(0.0, 1.0, 0.25),
-            ParamDecl::new("limits", ParameterValue::DoubleArray(vec![1.0]), "limits")
+            ParamDecl::new("enabled", Value::Boolean(true), "on/off"),
+            ParamDecl::new("step", Value::Integer(0), "grid").integer_range(0, 10, 5),
+            ParamDecl::new("fstep", Value::Double(0.0), "grid").float_range(0.0, 1.0, 0.25),
+            ParamDecl::new("limits", Value::DoubleArray(vec![1.0]), "limits")
                 .float_range(0.0, 2.0, 0.0),
-            ParamDecl::new("a.b", ParameterValue::Integer(0), "nested"),
-            ParamDecl::new("a.b.c", ParameterValue::Integer(0), "nested"),
+            ParamDecl::new("a.b", Value::Integer(0), "nested"),
+            ParamDecl::new("a.b.c", Value::Integer(0), "nested"),
         ]
     }
 
@@ -1150,7 +1119,7 @@ mod tests {
         Box::new(|_store, params| {
             for (name, value) in params {
                 if name == "gravity_mode"
-                    && !matches!(value, ParameterValue::String(s) if s == "ground" || s == "space")
+                    && !matches!(value, Value::String(s) if s == "ground" || s == "space")
                 {
                     return Err(format!(
                         "gravity_mode must be one of: ground, space (got '{}')",
@@ -1166,20 +1135,20 @@ mod tests {
         ParameterStore::new(decls(), vec![], &gravity_validator()).unwrap()
     }
 
-    fn p(name: &str, value: ParameterValue) -> (String, ParameterValue) {
+    fn p(name: &str, value: Value) -> (String, Value) {
         (name.to_string(), value)
     }
 
-    fn d(v: f64) -> ParameterValue {
-        ParameterValue::Double(v)
+    fn d(v: f64) -> Value {
+        Value::Double(v)
     }
 
-    fn s(v: &str) -> ParameterValue {
-        ParameterValue::String(v.to_string())
+    fn s(v: &str) -> Value {
+        Value::String(v.to_string())
     }
 
     /// One set through `set_each`; returns the result.
-    fn set1(st: &ParameterStore, name: &str, value: ParameterValue) -> Result<(), String> {
+    fn set1(st: &ParameterStore, name: &str, value: Value) -> Result<(), String> {
         st.set_each(vec![p(name, value)], &gravity_validator())
             .pop()
             .unwrap()
@@ -1213,10 +1182,10 @@ mod tests {
             "{e}"
         );
         // Integer for a double is a wrong type too (as rclcpp: no coercion).
-        let e = set1(&st, "gain", ParameterValue::Integer(5)).unwrap_err();
+        let e = set1(&st, "gain", Value::Integer(5)).unwrap_err();
         assert!(e.contains("integer"), "{e}");
         // A declared parameter cannot be undeclared.
-        let e = set1(&st, "gain", ParameterValue::NotSet).unwrap_err();
+        let e = set1(&st, "gain", Value::NotSet).unwrap_err();
         assert!(e.contains("not set"), "{e}");
         assert_eq!(st.get("gain"), Some(d(10.0)));
     }
@@ -1225,7 +1194,7 @@ mod tests {
     fn read_only_is_rejected_at_run_time_only() {
         let st = store();
         assert_eq!(
-            set1(&st, "rate_hz", ParameterValue::Integer(50)).unwrap_err(),
+            set1(&st, "rate_hz", Value::Integer(50)).unwrap_err(),
             "parameter 'rate_hz' is read-only (set at start-up only)"
         );
         // Read-only comes before the type check: the reason is the useful one.
@@ -1234,15 +1203,15 @@ mod tests {
                 .unwrap_err()
                 .contains("read-only")
         );
-        assert_eq!(st.get("rate_hz"), Some(ParameterValue::Integer(100)));
+        assert_eq!(st.get("rate_hz"), Some(Value::Integer(100)));
         // At start-up an override of a read-only parameter is fine.
         let st = ParameterStore::new(
             decls(),
-            vec![p("rate_hz", ParameterValue::Integer(250))],
+            vec![p("rate_hz", Value::Integer(250))],
             &gravity_validator(),
         )
         .unwrap();
-        assert_eq!(st.get("rate_hz"), Some(ParameterValue::Integer(250)));
+        assert_eq!(st.get("rate_hz"), Some(Value::Integer(250)));
     }
 
     #[test]
@@ -1275,20 +1244,20 @@ mod tests {
     #[test]
     fn integer_range_and_step() {
         let st = store();
-        assert!(set1(&st, "step", ParameterValue::Integer(5)).is_ok());
-        assert!(set1(&st, "step", ParameterValue::Integer(10)).is_ok());
-        let e = set1(&st, "step", ParameterValue::Integer(3)).unwrap_err();
+        assert!(set1(&st, "step", Value::Integer(5)).is_ok());
+        assert!(set1(&st, "step", Value::Integer(10)).is_ok());
+        let e = set1(&st, "step", Value::Integer(3)).unwrap_err();
         assert!(e.contains("grid"), "{e}");
-        let e = set1(&st, "step", ParameterValue::Integer(11)).unwrap_err();
+        let e = set1(&st, "step", Value::Integer(11)).unwrap_err();
         assert_eq!(e, "parameter 'step' = 11 is outside the range [0, 10]");
-        assert_eq!(st.get("step"), Some(ParameterValue::Integer(10)));
+        assert_eq!(st.get("step"), Some(Value::Integer(10)));
     }
 
     #[test]
     fn ranges_bind_array_elements() {
         let st = store();
-        assert!(set1(&st, "limits", ParameterValue::DoubleArray(vec![0.5, 2.0])).is_ok());
-        let e = set1(&st, "limits", ParameterValue::DoubleArray(vec![0.5, 3.0])).unwrap_err();
+        assert!(set1(&st, "limits", Value::DoubleArray(vec![0.5, 2.0])).is_ok());
+        let e = set1(&st, "limits", Value::DoubleArray(vec![0.5, 3.0])).unwrap_err();
         assert!(e.contains("3.0"), "{e}");
     }
 
@@ -1308,15 +1277,15 @@ mod tests {
             vec![
                 p("gain", d(5.0)),
                 p("gain", d(-1.0)),
-                p("enabled", ParameterValue::Boolean(false)),
-                p("rate_hz", ParameterValue::Integer(1)),
+                p("enabled", Value::Boolean(false)),
+                p("rate_hz", Value::Integer(1)),
             ],
             &gravity_validator(),
         );
         let ok: Vec<bool> = results.iter().map(Result::is_ok).collect();
         assert_eq!(ok, [true, false, true, false]);
         assert_eq!(st.get("gain"), Some(d(5.0)));
-        assert_eq!(st.get("enabled"), Some(ParameterValue::Boolean(false)));
+        assert_eq!(st.get("enabled"), Some(Value::Boolean(false)));
     }
 
     #[test]
@@ -1333,7 +1302,7 @@ mod tests {
         // A built-in rejection of the last one also blocks the first.
         assert!(
             st.set_atomically(
-                vec![p("gain", d(20.0)), p("rate_hz", ParameterValue::Integer(5))],
+                vec![p("gain", d(20.0)), p("rate_hz", Value::Integer(5))],
                 &gravity_validator(),
             )
             .is_err()
@@ -1356,9 +1325,7 @@ mod tests {
         let v: Validator = Box::new(|store, params| {
             let after = |name: &str| store.get_after(params, name);
             match (after("gain"), after("gravity_mode")) {
-                (Some(ParameterValue::Double(g)), Some(ParameterValue::String(m)))
-                    if g > 100.0 && m != "space" =>
-                {
+                (Some(Value::Double(g)), Some(Value::String(m))) if g > 100.0 && m != "space" => {
                     Err("gain > 100 needs gravity_mode space".to_string())
                 }
                 _ => Ok(()),
@@ -1383,11 +1350,11 @@ mod tests {
     fn bad_startup_overrides_refuse_to_start() {
         let cases = [
             (p("gain", d(-5.0)), "outside the range [0.0, 1000.0]"),
-            (p("gain", ParameterValue::Integer(5)), "type"),
+            (p("gain", Value::Integer(5)), "type"),
             (p("gravity_mode", s("moon")), "gravity_mode must be one of"),
             (p("nope", d(1.0)), "parameter 'nope' is not declared"),
             (
-                p("rate_hz", ParameterValue::Integer(0)),
+                p("rate_hz", Value::Integer(0)),
                 "outside the range [1, 1000]",
             ),
         ];
@@ -1423,13 +1390,13 @@ mod tests {
     #[test]
     fn inconsistent_declarations_are_errors() {
         let bad = [
-            ParamDecl::new("g", ParameterValue::Double(-1.0), "").float_range(0.0, 1.0, 0.0),
-            ParamDecl::new("g", ParameterValue::Integer(0), "").float_range(0.0, 1.0, 0.0),
-            ParamDecl::new("g", ParameterValue::Double(0.0), "").float_range(1.0, 0.0, 0.0),
-            ParamDecl::new("g", ParameterValue::Double(0.0), "").float_range(0.0, 1.0, -1.0),
-            ParamDecl::new("g", ParameterValue::Integer(0), "").integer_range(0, 1, u64::MAX),
-            ParamDecl::new("g", ParameterValue::NotSet, ""),
-            ParamDecl::new("", ParameterValue::Integer(0), ""),
+            ParamDecl::new("g", Value::Double(-1.0), "").float_range(0.0, 1.0, 0.0),
+            ParamDecl::new("g", Value::Integer(0), "").float_range(0.0, 1.0, 0.0),
+            ParamDecl::new("g", Value::Double(0.0), "").float_range(1.0, 0.0, 0.0),
+            ParamDecl::new("g", Value::Double(0.0), "").float_range(0.0, 1.0, -1.0),
+            ParamDecl::new("g", Value::Integer(0), "").integer_range(0, 1, u64::MAX),
+            ParamDecl::new("g", Value::NotSet, ""),
+            ParamDecl::new("", Value::Integer(0), ""),
         ];
         for decl in bad {
             let e = ParameterStore::new(vec![decl.clone()], vec![], &accept_all()).unwrap_err();
@@ -1439,8 +1406,8 @@ mod tests {
             );
         }
         let twice = vec![
-            ParamDecl::new("g", ParameterValue::Integer(0), ""),
-            ParamDecl::new("g", ParameterValue::Integer(1), ""),
+            ParamDecl::new("g", Value::Integer(0), ""),
+            ParamDecl::new("g", Value::Integer(1), ""),
         ];
         assert!(matches!(
             ParameterStore::new(twice, vec![], &accept_all()),
@@ -1472,9 +1439,9 @@ mod tests {
         assert_eq!(DisplayValue(&d(5.0)).to_string(), "5.0");
         assert_eq!(DisplayValue(&s("space")).to_string(), "space");
         assert_eq!(
-            DisplayValue(&ParameterValue::StringArray(vec!["a".into(), "b".into()])).to_string(),
+            DisplayValue(&Value::StringArray(vec!["a".into(), "b".into()])).to_string(),
             "[a, b]"
         );
-        assert_eq!(DisplayValue(&ParameterValue::Integer(-3)).to_string(), "-3");
+        assert_eq!(DisplayValue(&Value::Integer(-3)).to_string(), "-3");
     }
 }
