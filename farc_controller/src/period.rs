@@ -294,20 +294,24 @@ pub struct PeriodParams {
 impl PeriodParams {
     /// Each value in range, or which one is not (named as the node's parameters).
     pub fn validate(&self) -> Result<(), ConfigError> {
+        use crate::node_params::names;
         if !(self.rate_hz.is_finite() && self.rate_hz > 0.0) {
             return Err(ConfigError::invalid(
-                "rate_hz",
+                names::rate_hz,
                 format!("must be finite and > 0, got {}", self.rate_hz),
             ));
         }
         if self.state_timeout_s.is_nan() || self.state_timeout_s <= 0.0 {
             return Err(ConfigError::invalid(
-                "state_timeout",
+                names::state_timeout,
                 format!("must be > 0, got {}", self.state_timeout_s),
             ));
         }
         if self.monitor_every == 0 {
-            return Err(ConfigError::invalid("monitor_every", "must be >= 1, got 0"));
+            return Err(ConfigError::invalid(
+                names::monitor_every,
+                "must be >= 1, got 0",
+            ));
         }
         Ok(())
     }

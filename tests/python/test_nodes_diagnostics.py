@@ -6,6 +6,9 @@
   stalls by cause add up to ``run_stalls``, which never exceeds the overruns, and every
   time is a non-negative number; with ``trigger:=state`` there is no timer, and the keys
   say ``n/a`` instead of a number that would mean nothing;
+* the controller's status begins with exactly the keys, in their order, that
+  ``docs/diagnostics.md`` documents (the table ``farc_controller::diagnostics`` generates):
+  the contract a Python reader relies on, checked from the reader's side;
 * a healthy run with a ``/diagnostics`` subscriber (as ``ros2 topic echo /diagnostics``)
   logs no warning or error: RustDDS 0.15.1 warned "Message size = N" for every datagram
   over 1500 B, i.e. one line per discovery message and per controller status (~2.3 KB),
@@ -19,13 +22,19 @@ import re
 
 import pytest
 
-from nodes import kv
+from nodes import REPO, kv
 
 pytestmark = pytest.mark.usefixtures("loopback_discovery")
 
 CAUSES = ("on_cpu", "runqueue", "blocked", "unscheduled")
 # env_logger's level field: "[2026-12-17T06:17:25Z WARN  rustdds::network::udp_sender] ..."
 WARN_OR_ERROR = re.compile(r"^\[\S+ (WARN|ERROR) ")
+
+
+def documented_controller_keys() -> list[str]:
+    """The keys of ``docs/diagnostics.md``'s table, in order."""
+    text = (REPO / "docs" / "diagnostics.md").read_text()
+    return re.findall(r"^\| `([a-z0-9_]+)` \|", text, flags=re.M)
 
 
 def check_memory(d: dict[str, str]) -> None:
@@ -81,3 +90,17 @@ def test_nodes_outside_a_ros_environment_log_no_warning(launch, peer):
         assert "ROS_DISTRO is not set (no ROS environment sourced; none is needed): speaking ROS 2 kilted" in log, log[:2000]
         noise = [ln for ln in log.splitlines() if WARN_OR_ERROR.search(ln)]
         assert not noise, f"{node.kind} logged {len(noise)} warnings/errors: {noise[:5]}"
+
+
+@pytest.mark.timeout(60)
+def test_controller_status_begins_with_the_documented_keys_in_their_order(launch, peer):
+    documented = documented_controller_keys()
+    assert len(documented) > 50 and "publish_failures" in documented, documented
+    peer.watch_diagnostics()
+    launch.controller({"diagnostics_period": 0.1})
+    status = peer.wait_diagnostic("/farc_controller", lambda d: int(d["periods"]) > 100, 20, what="a controller status")
+    keys = [v.key for v in status.values]
+    assert keys[: len(documented)] == documented, (keys, documented)
+    # After them only the shell's groups: the input stream, write failures, memory.
+    rest = keys[len(documented) :]
+    assert rest and all(k.startswith(("state_", "write_failure", "rss_kib", "heap_")) for k in rest), rest
