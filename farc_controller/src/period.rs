@@ -226,16 +226,6 @@ impl StatusKind {
     pub fn had_fresh_state(self) -> bool {
         !matches!(self, StatusKind::NoStateYet | StatusKind::Stale)
     }
-
-    /// The input state as the node's `/diagnostics` `state` key says it: `ok`,
-    /// `stale state` or `no state yet`.
-    pub fn state_label(self) -> &'static str {
-        match self {
-            StatusKind::NoStateYet => "no state yet",
-            StatusKind::Stale => "stale state",
-            StatusKind::Ok | StatusKind::Saturated | StatusKind::StepFailed => "ok",
-        }
-    }
 }
 
 /// Periods counted since the core was built.
@@ -1203,9 +1193,8 @@ mod tests {
             }))
         );
         assert_eq!(tau, [0.0, 0.0], "not the previous period's torque");
-        assert_eq!(
-            status.kind().state_label(),
-            "ok",
+        assert!(
+            status.kind().had_fresh_state(),
             "the state was fine: the law failed"
         );
         assert_eq!(c.counts().of(StatusKind::StepFailed), 1);

@@ -38,7 +38,7 @@ use tokio::sync::mpsc::UnboundedReceiver;
 use triple_buffer::{Input, Output, triple_buffer};
 
 use crate::config::{Config, ControllerKind, GravityMode, Trigger};
-use farc_controller::diagnostics::ControlDiagnostics;
+use farc_controller::diagnostics::{ControlDiagnostics, InputState};
 
 /// Most joints a node handles (fixed-size state buffers, no allocation per sample).
 pub const MAX_JOINTS: usize = 16;
@@ -249,7 +249,7 @@ pub struct DiagSnapshot {
     stamp_ns: i64,
     controller: ControllerKind,
     gravity_mode: GravityMode,
-    /// What the last period did (its `state_label` is the `state` key).
+    /// What the last period did (as `InputState`, the `state` key).
     last_status: StatusKind,
     state_age: Option<Duration>,
     rate_hz: u32,
@@ -552,12 +552,9 @@ pub fn control_diagnostics(
     let us = |s: f64| s * 1e6;
     let ns_us = |ns: f64| ns * 1e-3;
     let ins_us = |ns: i64| ns as f64 * 1e-3;
-    let stall = |f: &dyn Fn(&StallTotals) -> u64| snap.run_stalls.as_ref().map(f);
-    let stall_ms = |cause: StallCause| {
-        snap.run_stalls
-            .as_ref()
-            .map(|s| s.time(cause).as_secs_f64() * 1e3)
-    };
+    let stalls = snap.run_stalls.as_ref();
+    let stall = |cause: StallCause| stalls.map(|s| s.stalls(cause));
+    let stall_ms = |cause: StallCause| stalls.map(|s| s.time(cause).as_secs_f64() * 1e3);
     let count = |a: &AtomicU64| a.load(Ordering::Relaxed);
     let m = &snap.farc_norms;
     let (pe, ex, wk) = (&snap.run_period_err, &snap.run_exec, &snap.run_wake);
@@ -602,18 +599,15 @@ pub fn control_diagnostics(
         states_superseded: snap.states_superseded,
         late_states: snap.late_states,
         state_late_max_ms: snap.window_state_late_max_s * 1e3,
-        run_stalls: stall(&|s| s.count),
-        run_stall_max_late_us: snap
-            .run_stalls
-            .as_ref()
-            .map(|s| s.max_late_ns as f64 * 1e-3),
-        run_stalls_on_cpu: stall(&|s| s.stalls(StallCause::OnCpu)),
+        run_stalls: stalls.map(|s| s.count),
+        run_stall_max_late_us: stalls.map(|s| s.max_late_ns as f64 * 1e-3),
+        run_stalls_on_cpu: stall(StallCause::OnCpu),
         run_stall_on_cpu_ms: stall_ms(StallCause::OnCpu),
-        run_stalls_runqueue: stall(&|s| s.stalls(StallCause::Runqueue)),
+        run_stalls_runqueue: stall(StallCause::Runqueue),
         run_stall_runqueue_ms: stall_ms(StallCause::Runqueue),
-        run_stalls_blocked: stall(&|s| s.stalls(StallCause::Blocked)),
+        run_stalls_blocked: stall(StallCause::Blocked),
         run_stall_blocked_ms: stall_ms(StallCause::Blocked),
-        run_stalls_unscheduled: stall(&|s| s.stalls(StallCause::Unscheduled)),
+        run_stalls_unscheduled: stall(StallCause::Unscheduled),
         run_stall_unscheduled_ms: stall_ms(StallCause::Unscheduled),
         states_accepted: count(&c.accepted),
         dropped_inputs: c.dropped(),
@@ -661,7 +655,10 @@ pub fn diagnostics_message(
     } else if !state_ok {
         (
             DiagnosticStatus::WARN,
-            format!("{}: publishing zero torque", snap.last_status.state_label()),
+            format!(
+                "{}: publishing zero torque",
+                InputState::from(snap.last_status).as_str()
+            ),
         )
     } else if snap.new_overruns > 0 || snap.new_drops > 0 {
         (
@@ -1088,8 +1085,6 @@ impl ControlLoop {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    use farc_controller::diagnostics::InputState;
 
     impl DiagSnapshot {
         /// A snapshot of a loop that has done nothing yet.
